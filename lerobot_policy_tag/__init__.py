@@ -1,0 +1,7 @@
+"""Plugin entry point: LeRobot imports installed ``lerobot_policy_*`` distributions by name.
+
+Importing this module imports :mod:`lerobot_tag`, which registers the ``tag_pi0`` policy, its
+processor steps and the built-in envs with LeRobot.
+"""
+
+import lerobot_tag  # noqa: F401

@@ -1,0 +1,11 @@
+"""lerobot-tag: Target-Agnostic Guidance (TAG) for LeRobot's pi0.
+
+Importing this package registers, in LeRobot's registries:
+- the ``tag_pi0`` policy type (config, policy, processors) and its processor steps;
+- the ``tag_clutter`` env type and its gymnasium ids.
+"""
+
+from . import naming  # noqa: F401
+from .policies import tag_pi0  # noqa: F401  (registers the policy and its processor steps)
+
+__version__ = "0.1.0"
