@@ -1,0 +1,154 @@
+"""Task definitions: object palettes, layout sampling and instructions.
+
+Everything a policy can read in an instruction comes from the word lists here, so that the
+policy's word-level tokenizer can check it covers ``INSTRUCTION_WORDS``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TASKS = ("reach", "pick_place", "reach_lookalike", "pick_place_lookalike")
+MAX_DISTRACTORS = 6
+
+# Distinct colours for the plain tasks (RGB in [0, 1]).
+COLORS: dict[str, tuple[float, float, float]] = {
+    "red": (0.85, 0.12, 0.10),
+    "green": (0.10, 0.62, 0.18),
+    "blue": (0.12, 0.25, 0.85),
+    "yellow": (0.92, 0.82, 0.10),
+    "purple": (0.55, 0.18, 0.72),
+    "orange": (0.95, 0.50, 0.05),
+    "cyan": (0.10, 0.80, 0.85),
+    "pink": (0.95, 0.50, 0.70),
+}
+# Look-alike families: near colours of one hue, plus the same colour in two sizes.
+NEAR_COLORS: dict[str, tuple[str, ...]] = {
+    "red": ("orange", "pink"),
+    "orange": ("red", "yellow"),
+    "pink": ("red", "purple"),
+    "blue": ("purple", "cyan"),
+    "purple": ("blue", "pink"),
+    "cyan": ("blue", "green"),
+    "green": ("cyan", "yellow"),
+    "yellow": ("orange", "green"),
+}
+# Cube half sizes (m). Plain tasks use one size; look-alike tasks use two.
+SIZES: dict[str, float] = {"small": 0.018, "large": 0.027}
+PLAIN_HALF_SIZE = 0.024
+MAX_HALF_SIZE = max(max(SIZES.values()), PLAIN_HALF_SIZE)
+
+REACH_TEMPLATE = "go to the {target} block"
+PICK_PLACE_TEMPLATE = "pick up the {target} block and place it in the white area"
+INSTRUCTION_WORDS: tuple[str, ...] = tuple(
+    sorted(
+        set(REACH_TEMPLATE.replace("{target}", "").split())
+        | set(PICK_PLACE_TEMPLATE.replace("{target}", "").split())
+        | set(COLORS)
+        | set(SIZES)
+    )
+)
+
+# Table top region where objects and the place zone are sampled (world frame, m).
+TABLE_CENTER = (1.3, 0.75)
+TABLE_HALF = (0.25, 0.35)
+TABLE_TOP_Z = 0.4
+SAMPLE_X = (1.12, 1.48)
+SAMPLE_Y = (0.47, 1.03)
+MIN_SEPARATION = 0.1  # centre to centre, leaves room for open fingers between blocks
+ZONE_HALF = 0.06
+
+
+def parse_task(task: str) -> tuple[str, bool]:
+    """``'pick_place_lookalike'`` -> ``('pick_place', True)``; raises naming the valid tasks."""
+    if task not in TASKS:
+        raise ValueError(f"Unknown tag_clutter task {task!r}; use --env.task with one of {list(TASKS)}.")
+    lookalike = task.endswith("_lookalike")
+    return task.removesuffix("_lookalike"), lookalike
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    color: str
+    size: str | None  # None for the plain tasks (one size, no size word)
+
+    @property
+    def half_size(self) -> float:
+        return PLAIN_HALF_SIZE if self.size is None else SIZES[self.size]
+
+    @property
+    def rgb(self) -> tuple[float, float, float]:
+        return COLORS[self.color]
+
+    @property
+    def phrase(self) -> str:
+        return self.color if self.size is None else f"{self.size} {self.color}"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One episode's sampled scene: index 0 of ``objects``/``positions`` is the target."""
+
+    objects: tuple[ObjectSpec, ...]
+    positions: np.ndarray  # (n, 2) xy on the table
+    yaws: np.ndarray  # (n,)
+    zone: np.ndarray | None  # (2,) xy of the place zone, None for reach
+
+    @property
+    def target(self) -> ObjectSpec:
+        return self.objects[0]
+
+
+def instruction(family: str, target: ObjectSpec) -> str:
+    template = REACH_TEMPLATE if family == "reach" else PICK_PLACE_TEMPLATE
+    return template.format(target=target.phrase)
+
+
+def sample_objects(rng: np.random.Generator, n_distractors: int, lookalike: bool) -> tuple[ObjectSpec, ...]:
+    """Target first. Plain: distinct colours. Look-alike: same colour other size, then near colours."""
+    names = list(COLORS)
+    if not lookalike:
+        picked = rng.choice(len(names), size=n_distractors + 1, replace=False)
+        return tuple(ObjectSpec(names[i], None) for i in picked)
+    target = ObjectSpec(names[rng.integers(len(names))], str(rng.choice(list(SIZES))))
+    other = "large" if target.size == "small" else "small"
+    near = list(NEAR_COLORS[target.color])
+    rng.shuffle(near)
+    # Hardest distractors first: same colour other size, near colours in both sizes.
+    preferred = [ObjectSpec(target.color, other)]
+    for c in near:
+        preferred += [ObjectSpec(c, target.size), ObjectSpec(c, other)]
+    rest = [ObjectSpec(c, s) for c in names for s in SIZES]
+    rest = [o for o in rest if o != target and o not in preferred]
+    order = rng.permutation(len(rest))
+    pool = preferred + [rest[i] for i in order]
+    return (target, *pool[:n_distractors])
+
+
+def _sample_points(rng: np.random.Generator, n: int, min_sep: float, tries: int = 2000) -> np.ndarray:
+    pts: list[np.ndarray] = []
+    for _ in range(tries):
+        p = np.array([rng.uniform(*SAMPLE_X), rng.uniform(*SAMPLE_Y)])
+        if all(np.linalg.norm(p - q) >= min_sep for q in pts):
+            pts.append(p)
+            if len(pts) == n:
+                return np.stack(pts)
+    raise RuntimeError(f"could not place {n} objects {min_sep} m apart; lower --env.num_distractors")
+
+
+def sample_layout(
+    rng: np.random.Generator, family: str, n_distractors: int, lookalike: bool, spread: float = 1.0
+) -> Layout:
+    """Sample objects, their xy and yaw, and (for pick_place) the place zone.
+
+    ``spread`` scales the minimum separation (the layout perturbation packs objects tighter).
+    """
+    objects = sample_objects(rng, n_distractors, lookalike)
+    n_points = len(objects) + (1 if family == "pick_place" else 0)
+    sep = MIN_SEPARATION * spread
+    pts = _sample_points(rng, n_points, sep)
+    yaws = rng.uniform(-np.pi / 4, np.pi / 4, size=len(objects))
+    zone = pts[-1] if family == "pick_place" else None
+    return Layout(objects=objects, positions=pts[: len(objects)], yaws=yaws, zone=zone)

@@ -1,0 +1,86 @@
+"""The target-agnostic images of the uncond branch, one per guided camera, for every ``UncondMode``.
+
+Images are LeRobot camera tensors (B, 3, H, W) in [0, 1], before pi0's own resizing and scaling.
+Static modes (background, black) may return a single image (1, 3, H, W) shared by the batch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor
+
+from ... import naming
+from .configuration_tag_pi0 import UncondMode
+
+MASK_FILL = {UncondMode.GRAY_MASK: 0.5, UncondMode.BLACK_MASK: 0.0}
+
+
+class UncondImageSource:
+    """Makes the uncond image of a guided camera from the observation (or a configured file)."""
+
+    def __init__(self, mode: UncondMode, background_images: dict[str, str] | None = None):
+        self.mode = UncondMode(mode)
+        self.background_files = {naming.camera_key(k): v for k, v in (background_images or {}).items()}
+        self._loaded_files: dict[str, Tensor] = {}
+
+    def __call__(self, batch: dict[str, Tensor], camera: str) -> Tensor:
+        image = batch[camera]
+        if self.mode is UncondMode.BLACK:
+            return torch.zeros_like(image[:1])
+        if self.mode is UncondMode.BACKGROUND:
+            return self._background(batch, camera)
+        if self.mode is UncondMode.ERASE:
+            return self._stream(batch, camera, naming.Stream.ERASED)
+        mask = self._stream(batch, camera, naming.Stream.TARGET_MASK)
+        target = mask.amax(dim=1, keepdim=True) > naming.MASK_THRESHOLD
+        return torch.where(target, torch.full_like(image, MASK_FILL[self.mode]), image)
+
+    def _stream(self, batch: dict[str, Tensor], camera: str, stream: naming.Stream) -> Tensor:
+        key = naming.stream_key(camera, stream)
+        if key not in batch:
+            raise ValueError(
+                f"uncond_mode={self.mode.value!r} needs the observation key {key!r}, which is missing. "
+                f"The built-in tag_clutter envs provide it when asked (see docs/envs.md); datasets get it from "
+                f"lerobot-tag-record or lerobot-tag-synthesize. Or use --policy.uncond_mode=black."
+            )
+        value = batch[key]
+        if value.ndim != 4 or value.shape[0] != batch[camera].shape[0] or value.shape[2:] != batch[camera].shape[2:]:
+            raise ValueError(
+                f"{key} has shape {tuple(value.shape)}; expected (B, C, H, W) matching {camera} "
+                f"{tuple(batch[camera].shape)}."
+            )
+        return value.to(batch[camera].dtype)
+
+    def _background(self, batch: dict[str, Tensor], camera: str) -> Tensor:
+        key = naming.background_key(camera)
+        if key in batch:
+            return self._stream(batch, camera, naming.Stream.BACKGROUND)
+        if camera in self.background_files:
+            return self._background_file(camera, batch[camera])
+        raise ValueError(
+            f"uncond_mode='background' needs a background image for camera {camera!r}. Provide the observation "
+            f"key {key!r} (the built-in tag_clutter envs render it), or a file per camera with "
+            f"--policy.background_images='{{\"{naming.camera_name(camera)}\": \"/path/to/background.png\"}}', "
+            f"or use --policy.uncond_mode=black, which needs nothing."
+        )
+
+    def _background_file(self, camera: str, like: Tensor) -> Tensor:
+        if camera not in self._loaded_files:
+            path = Path(self.background_files[camera]).expanduser()
+            if not path.is_file():
+                raise FileNotFoundError(
+                    f"background image for {camera!r} not found: {path}. Fix --policy.background_images."
+                )
+            from PIL import Image
+
+            with Image.open(path) as im:
+                array = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
+            self._loaded_files[camera] = torch.from_numpy(array).permute(2, 0, 1)[None]
+        image = self._loaded_files[camera].to(device=like.device, dtype=like.dtype)
+        if image.shape[2:] != like.shape[2:]:
+            image = F.interpolate(image, size=like.shape[2:], mode="bilinear", antialias=True, align_corners=False)
+        return image
