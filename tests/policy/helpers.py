@@ -1,0 +1,136 @@
+"""Tiny tag_pi0 models, batches and the two-pass reference used by the policy tests."""
+
+from __future__ import annotations
+
+import torch
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
+from lerobot.policies.pi0.modeling_pi0 import PI0Policy, PI0Pytorch
+from lerobot.utils.constants import OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
+
+from lerobot_tag import naming
+from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
+from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
+from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
+
+FRONT, WRIST = "observation.images.front", "observation.images.wrist"
+RES = 64
+STATE_DIM = ACTION_DIM = 4
+CHUNK = 8
+
+
+def features(streams=(naming.Stream.ERASED, naming.Stream.BACKGROUND, naming.Stream.TARGET_MASK)):
+    visual = PolicyFeature(FeatureType.VISUAL, (3, RES, RES))
+    feats = {FRONT: visual, WRIST: visual}
+    feats.update({naming.stream_key(FRONT, s): visual for s in streams})
+    feats["observation.state"] = PolicyFeature(FeatureType.STATE, (STATE_DIM,))
+    return feats
+
+
+def make_config(**overrides) -> TAGPI0Config:
+    kwargs = dict(
+        model_size="tiny",
+        device="cpu",
+        chunk_size=CHUNK,
+        n_action_steps=CHUNK,
+        input_features=features(),
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
+    )
+    kwargs.update(overrides)
+    return TAGPI0Config(**kwargs)
+
+
+def make_policy(seed: int = 0, **overrides) -> TAGPI0Policy:
+    torch.manual_seed(seed)
+    return TAGPI0Policy(make_config(**overrides)).eval()
+
+
+def raw_observation(batch_size: int = 2, seed: int = 0) -> dict:
+    """An env-like observation: cameras and streams in [0, 1], a target mask, state and task."""
+    g = torch.Generator().manual_seed(seed)
+    obs = {k: torch.rand(batch_size, 3, RES, RES, generator=g) for k in (FRONT, WRIST)}
+    obs[naming.erased_key(FRONT)] = torch.rand(batch_size, 3, RES, RES, generator=g)
+    obs[naming.background_key(FRONT)] = torch.rand(batch_size, 3, RES, RES, generator=g)
+    mask = torch.zeros(batch_size, 3, RES, RES)
+    mask[:, :, 10:30, 20:40] = 1.0
+    obs[naming.target_mask_key(FRONT)] = mask
+    obs["observation.state"] = torch.rand(batch_size, STATE_DIM, generator=g)
+    obs["task"] = ["go to the red block"] * batch_size
+    return obs
+
+
+def preprocess(policy: TAGPI0Policy, obs: dict) -> dict:
+    pre, _ = make_tag_pi0_pre_post_processors(policy.config)
+    return pre(dict(obs))
+
+
+def expected_uncond_front(batch: dict, mode: str) -> torch.Tensor:
+    """The paper's uncond image for each mode, written independently of the package."""
+    front = batch[FRONT]
+    mask = batch[naming.target_mask_key(FRONT)] > 0.5
+    return {
+        "background": lambda: batch[naming.background_key(FRONT)],
+        "black": lambda: torch.zeros_like(front),
+        "erase": lambda: batch[naming.erased_key(FRONT)],
+        "gray_mask": lambda: torch.where(mask, torch.full_like(front, 0.5), front),
+        "black_mask": lambda: torch.where(mask, torch.zeros_like(front), front),
+    }[mode]()
+
+
+def two_pass_reference(policy, cond_batch: dict, uncond_batch: dict, w: float, noise: torch.Tensor):
+    """The naive TAG: two separate prefixes and expert calls per step, with LeRobot's own PI0Pytorch."""
+    model = policy.model
+
+    def prefix(batch):
+        images, img_masks = PI0Policy._preprocess_images(policy, batch)
+        embs, pad, att = PI0Pytorch.embed_prefix(
+            model, images, img_masks, batch[OBS_LANGUAGE_TOKENS], batch[OBS_LANGUAGE_ATTENTION_MASK]
+        )
+        att_4d = prepare_attention_masks_4d(make_att_2d_masks(pad, att))
+        _, kv = model.paligemma_with_expert.forward(
+            attention_mask=att_4d,
+            position_ids=torch.cumsum(pad, dim=1) - 1,
+            past_key_values=None,
+            inputs_embeds=[embs, None],
+            use_cache=True,
+        )
+        return pad, kv
+
+    state = policy.prepare_state(cond_batch)
+    with torch.no_grad():
+        pad_c, kv_c = prefix(cond_batch)
+        pad_u, kv_u = prefix(uncond_batch)
+        steps = policy.config.num_inference_steps
+        dt = -1.0 / steps
+        x, norms = noise, []
+        for step in range(steps):
+            t = torch.full((noise.shape[0],), 1.0 + step * dt)
+            v_c = PI0Pytorch.denoise_step(model, state, pad_c, kv_c, x, t)
+            v_u = PI0Pytorch.denoise_step(model, state, pad_u, kv_u, x, t)
+            norms.append((v_c - v_u).flatten(1).norm(dim=1))
+            x = x + dt * (v_u + w * (v_c - v_u))
+    return x[:, :, :ACTION_DIM], torch.stack(norms)
+
+
+def noise_for(policy, batch_size: int, seed: int = 1) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    cfg = policy.config
+    return torch.randn(batch_size, cfg.chunk_size, cfg.max_action_dim, generator=g)
+
+
+class SiglipCalls:
+    """Counts images embedded by the vision tower (batch rows, summed over calls)."""
+
+    def __init__(self, policy):
+        self.rows = 0
+        self.calls = 0
+        tower = policy.model.paligemma_with_expert.paligemma.model.vision_tower
+        self._handle = tower.register_forward_hook(self._hook)
+
+    def _hook(self, module, args, output):
+        self.calls += 1
+        self.rows += args[0].shape[0]
+
+    def reset(self):
+        self.rows = self.calls = 0

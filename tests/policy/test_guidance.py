@@ -1,0 +1,163 @@
+"""Guided inference: exactness against plain pi0 and against a naive two-pass reference."""
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from lerobot.policies.pi0.modeling_pi0 import PI0Policy
+from lerobot.policies.rtc.configuration_rtc import RTCConfig
+
+from lerobot_tag import naming
+
+from .helpers import (
+    FRONT,
+    WRIST,
+    SiglipCalls,
+    expected_uncond_front,
+    make_policy,
+    noise_for,
+    preprocess,
+    raw_observation,
+    two_pass_reference,
+)
+
+MODES = ["background", "black", "erase", "gray_mask", "black_mask"]
+
+
+def test_w1_equals_plain_pi0_exactly_and_skips_the_uncond_branch():
+    policy = make_policy(guidance_scale=1.0)
+    batch = preprocess(policy, raw_observation(3))
+    noise = noise_for(policy, 3)
+    calls = SiglipCalls(policy)
+    tag = policy.predict_action_chunk(batch, noise=noise.clone())
+    assert calls.rows == 2 * 3  # two cameras, batch 3: nothing embedded for an uncond branch
+    plain = PI0Policy.predict_action_chunk(policy, batch, noise=noise.clone())
+    assert torch.equal(tag, plain)
+    assert policy.guidance_residual_norms is None
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_guided_output_equals_two_pass_reference(mode):
+    policy = make_policy(guidance_scale=1.5, uncond_mode=mode)
+    batch = preprocess(policy, raw_observation(2))
+    uncond_batch = dict(batch)
+    uncond_batch[FRONT] = expected_uncond_front(batch, mode)  # the wrist camera stays as it is
+    noise = noise_for(policy, 2)
+    expected, expected_norms = two_pass_reference(policy, batch, uncond_batch, 1.5, noise.clone())
+    got = policy.predict_action_chunk(batch, noise=noise.clone())
+    torch.testing.assert_close(got, expected, atol=2e-5, rtol=1e-4)
+    torch.testing.assert_close(policy.guidance_residual_norms, expected_norms, atol=2e-5, rtol=1e-4)
+    # Guidance changes the chunk: the result differs from the conditional branch alone.
+    plain = PI0Policy.predict_action_chunk(policy, batch, noise=noise.clone())
+    assert (got - plain).abs().max() > 1e-4
+
+
+def test_wrist_camera_is_never_replaced():
+    policy = make_policy(guidance_scale=2.0, uncond_mode="erase")
+    obs = raw_observation(2)
+    batch = preprocess(policy, obs)
+    noise = noise_for(policy, 2)
+    reference = policy.predict_action_chunk(batch, noise=noise.clone())
+    # A wrist "_erased" stream in the observation must be ignored ...
+    batch_with_wrist_stream = dict(batch)
+    batch_with_wrist_stream[naming.erased_key(WRIST)] = torch.zeros_like(batch[WRIST])
+    assert torch.equal(policy.predict_action_chunk(batch_with_wrist_stream, noise=noise.clone()), reference)
+    # ... and asking to guide the wrist camera is refused.
+    with pytest.raises(ValueError, match="wrist"):
+        make_policy(guided_cameras=["wrist"])
+
+
+def test_static_background_is_embedded_once_per_episode():
+    policy = make_policy(guidance_scale=1.25, uncond_mode="background")
+    obs = raw_observation(2)
+    calls = SiglipCalls(policy)
+    policy.predict_action_chunk(preprocess(policy, obs))
+    assert calls.rows == 2 * 2 + 2  # front + wrist, plus the background once
+    calls.reset()
+    obs2 = raw_observation(2, seed=5)  # new frames, same episode background
+    obs2[naming.background_key(FRONT)] = obs[naming.background_key(FRONT)]
+    policy.predict_action_chunk(preprocess(policy, obs2))
+    assert calls.rows == 2 * 2  # the background embedding came from the cache
+    calls.reset()
+    policy.reset()
+    policy.predict_action_chunk(preprocess(policy, obs2))
+    assert calls.rows == 2 * 2 + 2  # reset() clears it
+    calls.reset()
+    obs3 = dict(obs2)
+    obs3[naming.background_key(FRONT)] = torch.rand_like(obs2[naming.background_key(FRONT)])
+    policy.predict_action_chunk(preprocess(policy, obs3))
+    assert calls.rows == 2 * 2 + 2  # a different background is never served from a stale cache
+
+
+def test_black_is_embedded_once_for_the_whole_batch():
+    policy = make_policy(guidance_scale=1.25, uncond_mode="black")
+    calls = SiglipCalls(policy)
+    policy.predict_action_chunk(preprocess(policy, raw_observation(4)))
+    assert calls.rows == 4 * 2 + 1
+    calls.reset()
+    policy.predict_action_chunk(preprocess(policy, raw_observation(4, seed=3)))
+    assert calls.rows == 4 * 2
+
+
+def test_background_from_configured_file_equals_the_same_image_as_observation(tmp_path):
+    obs = raw_observation(2)
+    background = (np.random.default_rng(0).random((64, 64, 3)) * 255).astype(np.uint8)
+    Image.fromarray(background).save(tmp_path / "front.png")
+    as_tensor = torch.from_numpy(background).permute(2, 0, 1).float().div(255)[None].expand(2, -1, -1, -1)
+    del obs[naming.background_key(FRONT)]
+    policy = make_policy(guidance_scale=1.5, background_images={"front": str(tmp_path / "front.png")})
+    noise = noise_for(policy, 2)
+    from_file = policy.predict_action_chunk(preprocess(policy, obs), noise=noise.clone())
+    obs_with_stream = dict(obs)
+    obs_with_stream[naming.background_key(FRONT)] = as_tensor.clone()
+    policy.reset()
+    from_stream = policy.predict_action_chunk(preprocess(policy, obs_with_stream), noise=noise.clone())
+    torch.testing.assert_close(from_file, from_stream, atol=1e-5, rtol=1e-5)
+
+
+def test_missing_uncond_inputs_give_errors_that_name_the_fix(tmp_path):
+    obs = raw_observation(1)
+    for key in [k for k in obs if naming.is_counterfactual_key(k)]:
+        del obs[key]
+    policy = make_policy(uncond_mode="background")
+    with pytest.raises(ValueError, match="background_images"):
+        policy.predict_action_chunk(preprocess(policy, obs))
+    for mode, key in [("erase", naming.erased_key(FRONT)), ("gray_mask", naming.target_mask_key(FRONT))]:
+        policy = make_policy(uncond_mode=mode)
+        with pytest.raises(ValueError, match=key):
+            policy.predict_action_chunk(preprocess(policy, obs))
+    policy = make_policy(background_images={"front": str(tmp_path / "missing.png")})
+    with pytest.raises(FileNotFoundError, match="missing.png"):
+        policy.predict_action_chunk(preprocess(policy, obs))
+    # black needs nothing
+    assert make_policy(uncond_mode="black").predict_action_chunk(preprocess(policy, obs)).shape == (1, 8, 4)
+
+
+def test_select_action_uses_guidance_and_queues_the_chunk():
+    policy = make_policy(guidance_scale=1.5, n_action_steps=4)
+    batch = preprocess(policy, raw_observation(2))
+    calls = SiglipCalls(policy)
+    actions = [policy.select_action(batch) for _ in range(4)]
+    assert all(a.shape == (2, 4) for a in actions)
+    assert calls.calls > 0 and policy.guidance_residual_norms.shape == (10, 2)
+    calls.reset()
+    policy.select_action(batch)  # queue empty: a new guided chunk
+    assert calls.rows == 2 * 2  # background still cached
+
+
+def test_rtc_path_works_with_guidance():
+    rtc = RTCConfig(enabled=True, execution_horizon=4)
+    policy = make_policy(guidance_scale=1.5, rtc_config=rtc)
+    batch = preprocess(policy, raw_observation(2))
+    noise = noise_for(policy, 2)
+    first = policy.predict_action_chunk(batch, noise=noise.clone())
+    prev = torch.nn.functional.pad(first, (0, policy.config.max_action_dim - first.shape[-1]))
+    kwargs = dict(inference_delay=2, prev_chunk_left_over=prev[:, 4:], execution_horizon=4)
+    with_rtc = policy.predict_action_chunk(batch, noise=noise.clone(), **kwargs)
+    assert with_rtc.shape == first.shape and torch.isfinite(with_rtc).all()
+    assert (with_rtc - first).abs().max() > 1e-5  # RTC's prefix guidance acted on the guided velocity
+    # At w == 1 the RTC path is LeRobot's own.
+    policy.config.guidance_scale = 1.0
+    plain = PI0Policy.predict_action_chunk(policy, batch, noise=noise.clone(), **kwargs)
+    assert torch.equal(policy.predict_action_chunk(batch, noise=noise.clone(), **kwargs), plain)
