@@ -1,0 +1,145 @@
+"""Configuration of ``lerobot-tag-synthesize`` (draccus dataclasses, LeRobot style)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .detect import INITIAL_THRESHOLD, MAX_AREA_FRACTION, THRESHOLD_STEP
+
+MODES = ("erase", "gray_mask", "black_mask")
+STREAMS = ("erased", "background")
+
+
+@dataclass
+class DatasetSpec:
+    repo_id: str = ""
+    # Local dataset directory. Without it the dataset is fetched from the hub into HF_LEROBOT_HOME.
+    root: str | None = None
+    # Source episode indices to process (default: all). Sharding applies on top of this list.
+    episodes: list[int] | None = None
+
+
+@dataclass
+class OutputSpec:
+    root: str = ""
+    repo_id: str | None = None  # default: "<dataset.repo_id>_tag"
+    # Per-episode results and reports live here until the output is assembled; default "<root>.work".
+    work_dir: str | None = None
+    push_to_hub: bool = False
+    private: bool = False
+
+
+@dataclass
+class ModelsConfig:
+    """Hub ids (public defaults, for a machine with internet and a GPU) or local directories."""
+
+    vlm: str = "Qwen/Qwen3-VL-8B-Instruct"
+    detector: str = "IDEA-Research/grounding-dino-base"
+    tracker: str = "facebook/sam2.1-hiera-large"
+
+
+@dataclass
+class DetectionConfig:
+    initial_threshold: float = INITIAL_THRESHOLD
+    threshold_step: float = THRESHOLD_STEP
+    text_threshold: float = 0.25
+    max_area_fraction: float = MAX_AREA_FRACTION
+    # The background variant boxes every movable object and the robot arm; the paper applies the same
+    # 15% rule, which a large arm in a close-up camera may exceed. Raise this for such cameras.
+    background_max_area_fraction: float = MAX_AREA_FRACTION
+    # Frame whose boxes prompt the tracker (tracked forward and, when > 0, backward).
+    prompt_frame: int = 0
+
+
+@dataclass
+class ParseConfig:
+    num_frames: int = 4  # frames sampled from the second half of the episode
+    cache_path: str | None = None  # JSON instruction cache; default "<work_dir>/instruction_cache.json"
+    max_objects: int = 10  # background variant: at most this many listed objects
+    max_new_tokens: int = 64
+
+
+@dataclass
+class InpaintConfig:
+    backend: str = "telea"  # telea | ns | minimax_remover (optional external install) | registered names
+    radius: int = 3  # OpenCV inpainting radius in pixels
+    minimax_weights: str = ""
+
+
+@dataclass
+class VerifyConfig:
+    enabled: bool = True
+    num_frames: int = 4
+
+
+@dataclass
+class SynthesizeConfig:
+    dataset: DatasetSpec = field(default_factory=DatasetSpec)
+    output: OutputSpec = field(default_factory=OutputSpec)
+    models: ModelsConfig = field(default_factory=ModelsConfig)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    parse: ParseConfig = field(default_factory=ParseConfig)
+    inpaint: InpaintConfig = field(default_factory=InpaintConfig)
+    verify: VerifyConfig = field(default_factory=VerifyConfig)
+    # Comma-separated camera names or keys ("front" or "front,side"); default: every non-wrist camera.
+    cameras: str = ""
+    # erase: inpaint the target; gray_mask / black_mask: fill the target mask (the paper's ablations).
+    mode: str = "erase"
+    streams: str = "erased,background"
+    max_attempts: int = 3
+    dilation_kernel: int = 5
+    num_shards: int = 1
+    shard_index: int = 0
+    device: str = "auto"
+
+    def __post_init__(self):
+        problems = []
+        if not self.dataset.repo_id:
+            problems.append("--dataset.repo_id is required (any name works for a local --dataset.root).")
+        if not self.output.root:
+            problems.append("--output.root is required: the directory of the new dataset (must not exist yet).")
+        if self.mode not in MODES:
+            problems.append(f"--mode={self.mode!r}: choose one of {list(MODES)}.")
+        bad = [s for s in self.stream_list if s not in STREAMS]
+        if bad or not self.stream_list:
+            problems.append(f"--streams={self.streams!r}: a comma-separated subset of {list(STREAMS)}.")
+        if self.num_shards < 1 or not 0 <= self.shard_index < self.num_shards:
+            problems.append(f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards}).")
+        if self.max_attempts < 1:
+            problems.append("--max_attempts must be >= 1.")
+        if self.dilation_kernel < 1:
+            problems.append("--dilation_kernel must be >= 1 (1 disables dilation).")
+        if not 0 < self.detection.max_area_fraction <= 1 or not 0 < self.detection.background_max_area_fraction <= 1:
+            problems.append("--detection.*max_area_fraction must lie in (0, 1].")
+        if self.dataset.root and self.output.root:
+            src, dst = Path(self.dataset.root).resolve(), Path(self.output.root).resolve()
+            if dst == src or src in dst.parents or dst in src.parents:
+                problems.append(f"--output.root={dst} overlaps the input dataset {src}; the input is never "
+                                "written to, pick a directory outside it.")
+        if problems:
+            raise ValueError("Invalid synthesis config:\n  " + "\n  ".join(problems))
+
+    @property
+    def camera_list(self) -> list[str]:
+        return [c.strip() for c in self.cameras.split(",") if c.strip()]
+
+    @property
+    def stream_list(self) -> list[str]:
+        return [s.strip() for s in self.streams.split(",") if s.strip()]
+
+    @property
+    def work_dir(self) -> Path:
+        return Path(self.output.work_dir) if self.output.work_dir else Path(f"{self.output.root.rstrip('/')}.work")
+
+    @property
+    def output_repo_id(self) -> str:
+        return self.output.repo_id or f"{self.dataset.repo_id}_tag"
+
+    def fingerprint(self) -> dict:
+        """Everything that changes results; a resumed run must match the run it continues."""
+        d = asdict(self)
+        d["output"] = {"root": str(Path(self.output.root).resolve())}
+        d["parse"].pop("cache_path", None)
+        d.pop("device", None)
+        return d

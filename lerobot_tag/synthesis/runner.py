@@ -1,0 +1,254 @@
+"""Runs the pipeline over a dataset shard: resumable staging, then one atomic assembly step.
+
+Layout of the work directory (default ``<output.root>.work``)::
+
+    config.json                 the run's fingerprint; a resumed run must match it
+    instruction_cache.json      the JSON instruction cache
+    episodes/ep_000012.npz      synthesized streams of a kept episode
+    episodes/ep_000012.json     its report; written last, so it marks the episode as finished
+
+Killing the run loses at most the episode in progress. Once every episode of the shard has a report,
+the output dataset is written through ``LeRobotDataset.create/add_frame/save_episode/finalize`` into a
+temporary sibling directory that is renamed to ``output.root`` only when complete. The input dataset
+is only ever read.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_tag import naming
+
+from . import dataset_io
+from . import masks as mask_ops
+from .config import SynthesizeConfig
+from .parse import InstructionCache
+from .pipeline import CounterfactualSynthesizer, EpisodeResult, PipelineSettings
+from .report import summarize, write_json_atomic
+
+REPORT_NAME = "synthesis_report.json"
+log = logging.getLogger(__name__)
+
+
+def shard_episodes(episodes: list[int], num_shards: int, shard_index: int) -> list[int]:
+    """Contiguous blocks, so merging the shards in shard order keeps the source episode order."""
+    return [int(e) for e in np.array_split(np.asarray(episodes, dtype=int), num_shards)[shard_index]]
+
+
+def build_synthesizer(cfg: SynthesizeConfig, cache: InstructionCache) -> CounterfactualSynthesizer:
+    """The real components, loaded from ``cfg.models`` (hub ids or local paths)."""
+    from .detect import GroundingDinoDetector
+    from .inpaint import make_inpainter
+    from .loading import resolve_device
+    from .parse import VLMTargetParser
+    from .track import Sam2VideoTracker
+    from .verify import AcceptAllVerifier, VLMVerifier
+    from .vlm import QwenVLM
+
+    device = resolve_device(cfg.device)
+    vlm = QwenVLM(cfg.models.vlm, device=device, max_new_tokens=cfg.parse.max_new_tokens)
+    options = {"radius": cfg.inpaint.radius, "minimax_weights": cfg.inpaint.minimax_weights, "device": device}
+    inpainter = make_inpainter(cfg.inpaint.backend, **options)
+    erase_inpainter = inpainter if cfg.mode == "erase" else make_inpainter(cfg.mode, **options)
+    return CounterfactualSynthesizer(
+        parser=VLMTargetParser(vlm, max_objects=cfg.parse.max_objects),
+        detector=GroundingDinoDetector(cfg.models.detector, device=device,
+                                       text_threshold=cfg.detection.text_threshold),
+        tracker=Sam2VideoTracker(cfg.models.tracker, device=device),
+        inpainter=erase_inpainter,
+        background_inpainter=inpainter,
+        verifier=VLMVerifier(vlm, cfg.verify.num_frames) if cfg.verify.enabled else AcceptAllVerifier(),
+        settings=settings_from(cfg),
+        cache=cache,
+    )
+
+
+def settings_from(cfg: SynthesizeConfig) -> PipelineSettings:
+    d = cfg.detection
+    return PipelineSettings(
+        initial_threshold=d.initial_threshold, threshold_step=d.threshold_step, max_attempts=cfg.max_attempts,
+        max_area_fraction=d.max_area_fraction, background_max_area_fraction=d.background_max_area_fraction,
+        dilation_kernel=cfg.dilation_kernel, prompt_frame=d.prompt_frame, parse_frames=cfg.parse.num_frames,
+    )
+
+
+class WorkDir:
+    """The staging area: one report (and, if kept, one npz) per finished episode."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.episodes = path / "episodes"
+
+    def check_or_write_fingerprint(self, fingerprint: dict) -> None:
+        self.episodes.mkdir(parents=True, exist_ok=True)
+        f = self.path / "config.json"
+        if f.exists():
+            old = json.loads(f.read_text())
+            if old != json.loads(json.dumps(fingerprint)):
+                diff = sorted(k for k in set(old) | set(fingerprint) if old.get(k) != json.loads(json.dumps(fingerprint.get(k))))
+                raise ValueError(
+                    f"{self.path} holds a run with different settings ({diff}). Rerun with the same "
+                    "settings to resume it, or choose another --output.root / --output.work_dir."
+                )
+        else:
+            write_json_atomic(f, fingerprint)
+
+    def report_path(self, ep: int) -> Path:
+        return self.episodes / f"ep_{ep:06d}.json"
+
+    def arrays_path(self, ep: int) -> Path:
+        return self.episodes / f"ep_{ep:06d}.npz"
+
+    def is_done(self, ep: int) -> bool:
+        rp = self.report_path(ep)
+        if not rp.exists():
+            return False
+        report = json.loads(rp.read_text())
+        return not report["kept"] or self.arrays_path(ep).exists()
+
+    def save(self, result: EpisodeResult) -> None:
+        ep = result.report.episode_index
+        if result.report.kept:
+            arrays = {}
+            for cam, frames in result.erased.items():
+                arrays[f"erased/{cam}"] = frames
+                arrays[f"mask/{cam}"] = np.packbits(result.masks[cam], axis=-1)
+                arrays[f"mask_shape/{cam}"] = np.asarray(result.masks[cam].shape)
+            for cam, image in result.background.items():
+                arrays[f"background/{cam}"] = image
+            fd, tmp = tempfile.mkstemp(prefix=".ep.", suffix=".npz", dir=self.episodes)
+            os.close(fd)
+            try:
+                np.savez_compressed(tmp, **arrays)
+                os.replace(tmp, self.arrays_path(ep))
+            except BaseException:
+                Path(tmp).unlink(missing_ok=True)
+                raise
+        write_json_atomic(self.report_path(ep), result.report.to_dict())
+
+    def load_arrays(self, ep: int) -> dict[str, dict[str, np.ndarray]]:
+        out: dict[str, dict[str, np.ndarray]] = {"erased": {}, "mask": {}, "background": {}}
+        with np.load(self.arrays_path(ep)) as z:
+            for key in z.files:
+                kind, cam = key.split("/", 1)
+                if kind == "mask":
+                    shape = tuple(z[f"mask_shape/{cam}"])
+                    out["mask"][cam] = np.unpackbits(z[key], axis=-1, count=shape[-1]).astype(bool)
+                elif kind in out:
+                    out[kind][cam] = z[key]
+        return out
+
+    def reports(self, episodes: list[int]) -> list[dict]:
+        return [json.loads(self.report_path(e).read_text()) for e in episodes]
+
+
+def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = None) -> dict:
+    """Synthesize the shard and assemble the output; returns the run report. Safe to rerun after a kill."""
+    out_root = Path(cfg.output.root)
+    work = WorkDir(cfg.work_dir)
+    fingerprint = cfg.fingerprint()
+    if out_root.exists():
+        done = out_root / REPORT_NAME
+        if done.exists() and json.loads(done.read_text()).get("config") == json.loads(json.dumps(fingerprint)):
+            log.info("%s is already complete; nothing to do.", out_root)
+            return json.loads(done.read_text())
+        raise FileExistsError(
+            f"--output.root={out_root} already exists and is not a finished run of these settings. "
+            "Choose a new directory or delete it."
+        )
+    work.check_or_write_fingerprint(fingerprint)
+
+    source = dataset_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
+    cameras = dataset_io.resolve_cameras(cfg.camera_list, source)
+    streams = tuple(cfg.stream_list)
+    requested = cfg.dataset.episodes if cfg.dataset.episodes is not None else list(range(source.meta.total_episodes))
+    bad = [e for e in requested if not 0 <= e < source.meta.total_episodes]
+    if bad:
+        raise ValueError(f"--dataset.episodes {bad} out of range: the dataset has {source.meta.total_episodes}.")
+    episodes = shard_episodes(requested, cfg.num_shards, cfg.shard_index)
+    pending = [e for e in episodes if not work.is_done(e)]
+    log.info("shard %d/%d: %d episodes, %d already finished", cfg.shard_index, cfg.num_shards,
+             len(episodes), len(episodes) - len(pending))
+
+    cache = InstructionCache(cfg.parse.cache_path or work.path / "instruction_cache.json")
+    t0 = time.perf_counter()
+    if pending and synthesizer is None:
+        synthesizer = build_synthesizer(cfg, cache)
+    elif synthesizer is not None:
+        synthesizer.cache = cache
+    for ep in tqdm(pending, desc="synthesizing episodes", unit="ep"):
+        items = dataset_io.read_episode(source, ep)
+        frames = {cam: dataset_io.camera_frames(items, cam) for cam in cameras}
+        result = synthesizer.run_episode(ep, items[0]["task"], frames, streams)
+        work.save(result)
+    synth_seconds = time.perf_counter() - t0
+
+    reports = work.reports(episodes)
+    assemble(cfg, source, cameras, streams, work, reports)
+    run_report = {
+        "config": fingerprint,
+        "source": {"repo_id": cfg.dataset.repo_id, "root": cfg.dataset.root},
+        "cameras": cameras,
+        "streams": list(streams),
+        "shard": {"index": cfg.shard_index, "num_shards": cfg.num_shards, "episodes": episodes},
+        "summary": summarize(reports),
+        "stage_fps": synthesizer.stage_fps() if synthesizer is not None else {},
+        "synthesis_seconds": round(synth_seconds, 3),
+        "episodes": reports,
+    }
+    return finish(cfg, out_root, run_report)
+
+
+def assemble(cfg: SynthesizeConfig, source: LeRobotDataset, cameras: list[str], streams: tuple[str, ...],
+             work: WorkDir, reports: list[dict]) -> None:
+    """Write the output dataset into a temporary sibling of ``output.root`` (renamed in ``finish``)."""
+    out_root = Path(cfg.output.root)
+    partial = out_root.parent / f".{out_root.name}.partial"
+    if partial.exists():
+        shutil.rmtree(partial)  # left by a run killed during assembly; rebuilt from the staged episodes
+    out_root.parent.mkdir(parents=True, exist_ok=True)
+    features = dataset_io.output_features(source, cameras, list(streams))
+    dst = LeRobotDataset.create(
+        repo_id=cfg.output_repo_id, fps=source.meta.fps, features=features, root=partial,
+        robot_type=source.meta.robot_type, use_videos=len(source.meta.video_keys) > 0,
+    )
+    out_idx = 0
+    for report in tqdm([r for r in reports if r["kept"]], desc="writing dataset", unit="ep"):
+        ep = report["episode_index"]
+        arrays = work.load_arrays(ep)
+        for t, item in enumerate(dataset_io.read_episode(source, ep)):
+            frame = dataset_io.frame_for_output(item, source)
+            for cam in cameras:
+                if "erased" in streams:
+                    frame[naming.erased_key(cam)] = arrays["erased"][cam][t]
+                    frame[naming.target_mask_key(cam)] = mask_ops.to_mask_image(arrays["mask"][cam][t])
+                if "background" in streams:
+                    frame[naming.background_key(cam)] = arrays["background"][cam]
+            dst.add_frame(frame)
+        dst.save_episode()
+        report["output_episode_index"] = out_idx
+        out_idx += 1
+    dst.finalize()
+    if out_idx == 0:
+        log.warning("every episode was dropped; the output dataset has no episodes (see the report).")
+
+
+def finish(cfg: SynthesizeConfig, out_root: Path, run_report: dict) -> dict:
+    partial = out_root.parent / f".{out_root.name}.partial"
+    write_json_atomic(partial / REPORT_NAME, run_report)
+    os.replace(partial, out_root)
+    write_json_atomic(cfg.work_dir / REPORT_NAME, run_report)
+    if cfg.output.push_to_hub:
+        LeRobotDataset(cfg.output_repo_id, root=out_root).push_to_hub(private=cfg.output.private)
+    return run_report
