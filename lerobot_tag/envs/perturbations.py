@@ -13,24 +13,7 @@ import mujoco
 import numpy as np
 
 from .scene import FRONT_FOVY, FRONT_LOOKAT, FRONT_POS, SceneIds, lookat_xyaxes
-
-SUITES = ("camera", "lighting", "texture", "noise", "layout")
-PERTURBATIONS = ("none", *SUITES, "all")
-
-
-def parse_perturbation(name: str) -> frozenset[str]:
-    """``'camera,noise'`` or ``'all'`` -> the set of suites; raises naming the valid ones."""
-    parts = [p.strip() for p in name.split(",") if p.strip()]
-    bad = [p for p in parts if p not in PERTURBATIONS]
-    if bad or not parts:
-        raise ValueError(
-            f"Unknown perturbation {bad or name!r}; use --env.perturbation with one of {list(PERTURBATIONS)} "
-            "or a comma-separated list of suites."
-        )
-    if "all" in parts:
-        return frozenset(SUITES)
-    return frozenset(p for p in parts if p != "none")
-
+from .tasks import LAYOUT_SPREAD, PERTURBATIONS, SUITES, parse_perturbation  # noqa: F401  (re-exported)
 
 def _xyaxes_to_quat(xyaxes: np.ndarray) -> np.ndarray:
     x, y = xyaxes[:3], xyaxes[3:]
@@ -146,5 +129,3 @@ def sensor_noise(rng: np.random.Generator, shape: tuple[int, ...], strength: flo
 def add_noise(img: np.ndarray, noise: np.ndarray) -> np.ndarray:
     return np.clip(img.astype(np.int16) + noise, 0, 255).astype(np.uint8)
 
-
-LAYOUT_SPREAD = 0.9  # the layout suite packs objects this much tighter

@@ -15,16 +15,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .tasks import MAX_HALF_SIZE, TABLE_CENTER, TABLE_HALF, TABLE_TOP_Z, ZONE_HALF
+from .tasks import CAMERAS, MAX_HALF_SIZE, TABLE_CENTER, TABLE_HALF, TABLE_TOP_Z, ZONE_HALF
 
 ROBOT_PREFIX = "robot0:"
-FRONT_CAMERA = "front"
-WRIST_CAMERA = "wrist"
-CAMERAS = (FRONT_CAMERA, WRIST_CAMERA)
+FRONT_CAMERA, WRIST_CAMERA = CAMERAS
 # Front camera: beyond the far end of the table, looking back at the robot over the blocks.
-FRONT_POS = np.array([1.95, 0.75, 1.2])
-FRONT_LOOKAT = np.array([1.28, 0.75, 0.40])
-FRONT_FOVY = 42.0
+FRONT_POS = np.array([1.8, 0.75, 1.1])
+FRONT_LOOKAT = np.array([1.27, 0.75, 0.40])
+FRONT_FOVY = 48.0
 # Gripper pointing down (Fetch's own reset orientation).
 GRIPPER_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
 
@@ -135,16 +133,16 @@ def build_model(n_objects: int, with_zone: bool) -> tuple[mujoco.MjModel, SceneI
     """Compile the scene with ``n_objects`` blocks (target and distractors) and a wrist camera."""
     spec = mujoco.MjSpec.from_string(_scene_xml(n_objects, with_zone))
     gripper = spec.body(f"{ROBOT_PREFIX}gripper_link")
-    # Gripper frame: +x points out of the fingers (down at reset), z points away from the robot.
-    # The camera sits behind the palm, above the fingers, looking past them at the table.
-    look = np.array([1.0, 0.0, -0.35])
+    # Gripper frame: +x points out of the fingers (down at reset), -z points away from the robot.
+    # The camera sits on the robot side of the palm, looking down past the fingers at the table.
+    look = np.array([1.0, 0.0, 0.4])
     look /= np.linalg.norm(look)
     cam_z = -look
     cam_x = np.array([0.0, 1.0, 0.0])
     cam_y = np.cross(cam_z, cam_x)
     cam = gripper.add_camera()
     cam.name = WRIST_CAMERA
-    cam.pos = [-0.06, 0.0, 0.09]
+    cam.pos = [-0.05, 0.0, -0.08]
     cam.fovy = 75.0
     cam.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
     cam.alt.xyaxes = np.concatenate([cam_x, cam_y])

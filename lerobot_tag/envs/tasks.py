@@ -12,6 +12,15 @@ import numpy as np
 
 TASKS = ("reach", "pick_place", "reach_lookalike", "pick_place_lookalike")
 MAX_DISTRACTORS = 6
+CAMERAS = ("front", "wrist")
+FPS = 25
+DEFAULT_EPISODE_LENGTH = {"reach": 50, "pick_place": 100}
+STATE_DIM = 4  # grip point xyz, finger opening
+ACTION_DIM = 4  # dx, dy, dz, grip
+# Perturbation suites (applied in perturbations.py; named here so configs need no mujoco import).
+SUITES = ("camera", "lighting", "texture", "noise", "layout")
+PERTURBATIONS = ("none", *SUITES, "all")
+LAYOUT_SPREAD = 0.9  # the layout suite packs objects this much tighter
 
 # Distinct colours for the plain tasks (RGB in [0, 1]).
 COLORS: dict[str, tuple[float, float, float]] = {
@@ -59,6 +68,20 @@ SAMPLE_X = (1.12, 1.48)
 SAMPLE_Y = (0.47, 1.03)
 MIN_SEPARATION = 0.1  # centre to centre, leaves room for open fingers between blocks
 ZONE_HALF = 0.06
+
+
+def parse_perturbation(name: str) -> frozenset[str]:
+    """``'camera,noise'`` or ``'all'`` -> the set of suites; raises naming the valid ones."""
+    parts = [p.strip() for p in name.split(",") if p.strip()]
+    bad = [p for p in parts if p not in PERTURBATIONS]
+    if bad or not parts:
+        raise ValueError(
+            f"Unknown perturbation {bad or name!r}; use --env.perturbation with one of {list(PERTURBATIONS)} "
+            "or a comma-separated list of suites."
+        )
+    if "all" in parts:
+        return frozenset(SUITES)
+    return frozenset(p for p in parts if p != "none")
 
 
 def parse_task(task: str) -> tuple[str, bool]:

@@ -414,8 +414,11 @@ def _resolve_weights_file(pretrained_name_or_path: str | Path, hub_kwargs: dict)
 
 
 def _untied(module: nn.Module, missing: list[str], loaded) -> list[str]:
-    """Missing keys minus tied aliases of loaded tensors (safetensors stores shared tensors once)."""
+    """Missing keys that matter: not tied aliases of loaded tensors (safetensors stores shared tensors
+    once) and not the language-model heads, which pi0 never uses (openpi conversions drop them)."""
     loaded = set(loaded)
     tensors = module.state_dict(keep_vars=True)
     loaded_ptrs = {tensors[k].data_ptr() for k in loaded if k in tensors}
-    return [k for k in missing if tensors[k].data_ptr() not in loaded_ptrs]
+    return [
+        k for k in missing if tensors[k].data_ptr() not in loaded_ptrs and not k.endswith("lm_head.weight")
+    ]

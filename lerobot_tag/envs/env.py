@@ -1,0 +1,360 @@
+"""``TagClutterEnv``: find the instructed block among distractors (reach or pick-and-place).
+
+Observation: ``pixels`` (``front``, ``wrist`` and, when enabled, their ``_erased``,
+``_background`` and ``_target_mask`` streams, named by ``lerobot_tag.naming``) and ``agent_pos``
+(grip point xyz and finger opening). Action: ``[dx, dy, dz, grip]`` in [-1, 1]: a gripper
+displacement of at most ``ACTION_SCALE`` per axis and step through Fetch's mocap weld, and a
+finger command (+1 open, -1 closed). The instruction is ``task_description``.
+
+Counterfactual streams are rendered exactly: hiding a geom (alpha 0) with shadows and
+multisampling off removes precisely its pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from .. import naming
+from .metrics import EpisodeMetrics, StepState
+from .perturbations import Defaults, add_noise, apply_model_perturbations, sensor_noise
+from .scene import GRIPPER_QUAT, build_model, set_box_half_size
+from .tasks import (
+    ACTION_DIM,
+    CAMERAS,
+    DEFAULT_EPISODE_LENGTH,
+    FPS,
+    LAYOUT_SPREAD,
+    MAX_DISTRACTORS,
+    STATE_DIM,
+    TABLE_TOP_Z,
+    Layout,
+    instruction,
+    parse_perturbation,
+    parse_task,
+    sample_layout,
+)
+
+N_SUBSTEPS = 20  # 20 x 2 ms = one 40 ms control step
+ACTION_SCALE = 0.03  # m per step at |action| = 1
+FINGER_MAX = 0.05  # per-finger travel (m)
+WORKSPACE_LOW = np.array([1.0, 0.35, TABLE_TOP_Z + 0.015])
+WORKSPACE_HIGH = np.array([1.62, 1.15, 0.75])
+MOCAP_LEASH = 0.05  # the mocap target never runs further than this ahead of the gripper
+GRIP_OFFSET_Z = 0.02  # the grip site sits this far below the mocap-welded gripper link
+START_POS = np.array([1.08, 0.75, 0.56])
+START_JITTER = np.array([0.03, 0.05, 0.02])
+BASE_SLIDES = {"robot0:slide0": 0.405, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
+STREAMS = tuple(naming.Stream)
+
+
+class TagClutterEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
+
+    def __init__(
+        self,
+        task: str = "reach",
+        num_distractors: int = 3,
+        image_size: int = 96,
+        erased: bool = False,
+        background: bool = False,
+        target_mask: bool = False,
+        stream_cameras: tuple[str, ...] | list[str] = CAMERAS,
+        perturbation: str = "none",
+        perturbation_strength: float = 1.0,
+        episode_length: int | None = None,
+        metrics_path: str | None = None,
+        render_mode: str = "rgb_array",
+    ):
+        self.family, self.lookalike = parse_task(task)
+        if not 0 <= num_distractors <= MAX_DISTRACTORS:
+            raise ValueError(
+                f"num_distractors={num_distractors} is out of range; use --env.num_distractors between 0 "
+                f"and {MAX_DISTRACTORS}."
+            )
+        if not 32 <= image_size <= 640:
+            raise ValueError(f"image_size={image_size} is out of range; use --env.image_size between 32 and 640.")
+        unknown = [c for c in stream_cameras if c not in CAMERAS]
+        if unknown:
+            raise ValueError(f"stream_cameras {unknown} unknown; use a subset of {list(CAMERAS)}.")
+        if render_mode != "rgb_array":
+            raise ValueError(f"render_mode={render_mode!r} is unsupported; use 'rgb_array'.")
+        self.task = task
+        self.num_distractors = num_distractors
+        self.image_size = image_size
+        self.streams = {
+            naming.Stream.ERASED: erased,
+            naming.Stream.BACKGROUND: background,
+            naming.Stream.TARGET_MASK: target_mask,
+        }
+        self.stream_cameras = tuple(stream_cameras)
+        self.suites = parse_perturbation(perturbation)
+        self.perturbation_strength = float(perturbation_strength)
+        self.episode_length = episode_length or DEFAULT_EPISODE_LENGTH[self.family]
+        self.metrics_path = metrics_path
+        self.render_mode = render_mode
+
+        self.model, self.ids = build_model(1 + num_distractors, with_zone=self.family == "pick_place")
+        self.data = mujoco.MjData(self.model)
+        self.defaults = Defaults.capture(self.model, self.ids)
+        self._renderer: mujoco.Renderer | None = None  # created lazily (inside async workers)
+        self._obj_rgba = self.model.geom_rgba[self.ids.object_geoms].copy()
+
+        h = w = image_size
+        img = spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
+        self.pixel_keys = list(CAMERAS) + [
+            naming.stream_key(c, s) for c in self.stream_cameras for s in STREAMS if self.streams[s]
+        ]
+        self.observation_space = spaces.Dict(
+            {
+                "pixels": spaces.Dict({k: img for k in self.pixel_keys}),
+                "agent_pos": spaces.Box(-np.inf, np.inf, shape=(STATE_DIM,), dtype=np.float32),
+            }
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
+
+        self.layout: Layout | None = None
+        self.task_description = ""
+        self._background: dict[str, np.ndarray] = {}
+        self._mocap_target = START_POS.copy()
+        self._noise_rng = np.random.default_rng(0)
+        self._metrics = EpisodeMetrics(self.family)
+        self._steps = 0
+        self._episode_seed = 0
+
+    # ------------------------------------------------------------------ simulation
+    def _set_qpos(self, joint: str, value: float) -> None:
+        j = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        self.data.qpos[self.model.jnt_qposadr[j]] = value
+
+    def _place_objects(self, layout: Layout) -> None:
+        for i, (obj, xy, yaw) in enumerate(zip(layout.objects, layout.positions, layout.yaws, strict=True)):
+            g = self.ids.object_geoms[i]
+            set_box_half_size(self.model, g, obj.half_size)
+            self.model.geom_rgba[g] = (*obj.rgb, 1.0)
+            a = self.ids.object_qpos[i]
+            self.data.qpos[a : a + 3] = (xy[0], xy[1], TABLE_TOP_Z + obj.half_size)
+            self.data.qpos[a + 3 : a + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        self._obj_rgba = self.model.geom_rgba[self.ids.object_geoms].copy()
+        if layout.zone is not None:
+            z = self.model.geom_pos[self.ids.zone_geom]
+            self.model.geom_pos[self.ids.zone_geom] = (layout.zone[0], layout.zone[1], z[2])
+
+    def _apply_fingers(self, grip_cmd: float) -> None:
+        self.data.ctrl[:2] = FINGER_MAX * (np.clip(grip_cmd, -1.0, 1.0) + 1.0) / 2.0
+
+    def _physics(self, n: int) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        mujoco.mj_forward(self.model, self.data)  # positions current for metrics and rendering
+
+    def grip_pos(self) -> np.ndarray:
+        return self.data.site_xpos[self.ids.grip_site].copy()
+
+    def finger_opening(self) -> float:
+        return float(self.data.qpos[self.ids.finger_qpos].sum())
+
+    def object_positions(self) -> np.ndarray:
+        return self.data.xpos[self.ids.object_bodies].copy()
+
+    def object_half_sizes(self) -> np.ndarray:
+        return self.model.geom_size[self.ids.object_geoms, 0].copy()
+
+    def grasped(self) -> np.ndarray:
+        """(n,) whether both fingers touch each block."""
+        touch = np.zeros((len(self.ids.object_geoms), 2), dtype=bool)
+        index = {int(g): i for i, g in enumerate(self.ids.object_geoms)}
+        fingers = {int(g): k for k, g in enumerate(self.ids.finger_geoms)}
+        for c in self.data.contact[: self.data.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            for a, b in ((g1, g2), (g2, g1)):
+                if a in index and b in fingers:
+                    touch[index[a], fingers[b]] = True
+        return touch.all(axis=1)
+
+    def _agent_pos(self) -> np.ndarray:
+        return np.array([*self.grip_pos(), self.finger_opening()], dtype=np.float32)
+
+    # ------------------------------------------------------------------ rendering
+    @property
+    def renderer(self) -> mujoco.Renderer:
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+            flags = self._renderer.scene.flags
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        return self._renderer
+
+    def _render(self, camera: str, hidden: np.ndarray | None = None, segmentation: bool = False) -> np.ndarray:
+        """Render ``camera`` with the geoms in ``hidden`` made invisible (alpha 0)."""
+        r = self.renderer
+        saved = None
+        if hidden is not None and len(hidden):
+            saved = self.model.geom_rgba[hidden, 3].copy()
+            self.model.geom_rgba[hidden, 3] = 0.0
+        try:
+            r.update_scene(self.data, camera=camera)
+            if segmentation:
+                r.enable_segmentation_rendering()
+                try:
+                    return r.render().copy()
+                finally:
+                    r.disable_segmentation_rendering()
+            return r.render().copy()
+        finally:
+            if saved is not None:
+                self.model.geom_rgba[hidden, 3] = saved
+
+    def segmentation(self, camera: str, hidden: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) geom id per pixel (-1 where no geom), with ``hidden`` geoms invisible."""
+        seg = self._render(camera, hidden, segmentation=True)
+        return np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+
+    def target_geom(self) -> int:
+        return int(self.ids.object_geoms[0])
+
+    def movable_geoms(self) -> np.ndarray:
+        """Every block and every robot geom: what the background stream removes."""
+        return np.concatenate([self.ids.object_geoms, self.ids.robot_geoms])
+
+    def _render_background(self) -> None:
+        self._background = {}
+        for cam in self.stream_cameras:
+            img = self._render(cam, self.movable_geoms())
+            if "noise" in self.suites:
+                img = add_noise(img, sensor_noise(self._noise_rng, img.shape, self.perturbation_strength))
+            self._background[cam] = img
+
+    def _pixels(self) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        target = np.array([self.target_geom()])
+        for cam in CAMERAS:
+            img = self._render(cam)
+            cf = cam in self.stream_cameras
+            erased = self._render(cam, target) if cf and self.streams[naming.Stream.ERASED] else None
+            if "noise" in self.suites:
+                noise = sensor_noise(self._noise_rng, img.shape, self.perturbation_strength)
+                img = add_noise(img, noise)
+                erased = None if erased is None else add_noise(erased, noise)
+            out[cam] = img
+            if erased is not None:
+                out[naming.erased_key(cam)] = erased
+            if cf and self.streams[naming.Stream.BACKGROUND]:
+                out[naming.background_key(cam)] = self._background[cam]
+            if cf and self.streams[naming.Stream.TARGET_MASK]:
+                mask = (self.segmentation(cam) == self.target_geom()).astype(np.uint8) * 255
+                out[naming.target_mask_key(cam)] = np.repeat(mask[..., None], 3, axis=2)
+        return out
+
+    def render(self) -> np.ndarray:
+        return self._render("front")
+
+    def _obs(self) -> dict:
+        return {"pixels": self._pixels(), "agent_pos": self._agent_pos()}
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._episode_seed = int(self.np_random.integers(2**31 - 1))
+        layout_rng, perturb_rng, noise_rng, start_rng = (
+            np.random.default_rng([self._episode_seed, k]) for k in range(4)
+        )
+        self._noise_rng = noise_rng
+        spread = LAYOUT_SPREAD if "layout" in self.suites else 1.0
+        self.layout = sample_layout(layout_rng, self.family, self.num_distractors, self.lookalike, spread)
+        if "layout" in self.suites:
+            # Wider yaw range too, drawn from the layout generator after the layout itself.
+            self.layout = Layout(
+                self.layout.objects,
+                self.layout.positions,
+                layout_rng.uniform(-np.pi / 2, np.pi / 2, size=len(self.layout.objects)) * 0.6,
+                self.layout.zone,
+            )
+        self.task_description = instruction(self.family, self.layout.target)
+        apply_model_perturbations(
+            self.model, self.ids, self.defaults, self.suites, self.perturbation_strength, perturb_rng
+        )
+
+        mujoco.mj_resetData(self.model, self.data)
+        for joint, value in BASE_SLIDES.items():
+            self._set_qpos(joint, value)
+        self._place_objects(self.layout)
+        start = START_POS + start_rng.uniform(-1, 1, size=3) * START_JITTER
+        self._mocap_target = start + [0.0, 0.0, GRIP_OFFSET_Z]
+        self.data.mocap_pos[self.ids.mocap_id] = self._mocap_target
+        self.data.mocap_quat[self.ids.mocap_id] = GRIPPER_QUAT
+        self._apply_fingers(1.0)
+        mujoco.mj_forward(self.model, self.data)
+        self._physics(10 * N_SUBSTEPS)  # let the arm settle under the weld before the episode starts
+        self._start_pos = self.object_positions()
+        self._metrics = EpisodeMetrics(self.family)
+        self._steps = 0
+        if self.streams[naming.Stream.BACKGROUND]:
+            self._render_background()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        if action.shape != (ACTION_DIM,):
+            raise ValueError(f"action must have 4 values [dx, dy, dz, grip], got shape {action.shape}")
+        action = np.clip(action, -1.0, 1.0)
+        body = self.grip_pos() + [0.0, 0.0, GRIP_OFFSET_Z]
+        target = self._mocap_target + action[:3] * ACTION_SCALE
+        # Keep the mocap target on a short leash so a blocked gripper does not wind it up.
+        target = body + np.clip(target - body, -MOCAP_LEASH, MOCAP_LEASH)
+        target = np.clip(target, WORKSPACE_LOW + [0, 0, GRIP_OFFSET_Z], WORKSPACE_HIGH)
+        self._mocap_target = target
+        self.data.mocap_pos[self.ids.mocap_id] = target
+        self._apply_fingers(action[3])
+        self._physics(N_SUBSTEPS)
+        self._steps += 1
+
+        before = self._metrics.score
+        terminated = self._metrics.update(self._state())
+        reward = self._metrics.score - before
+        obs = self._obs()
+        info = self._info()
+        if terminated or self._steps >= self.episode_length:
+            self._log_episode(info)
+        return obs, float(reward), bool(terminated), False, info
+
+    def _state(self) -> StepState:
+        return StepState(
+            grip=self.grip_pos(),
+            opening=self.finger_opening(),
+            obj_pos=self.object_positions(),
+            half=self.object_half_sizes(),
+            grasped=self.grasped(),
+            start_pos=self._start_pos,
+            zone=None if self.layout is None else self.layout.zone,
+        )
+
+    def _info(self) -> dict:
+        return self._metrics.info()
+
+    def _log_episode(self, info: dict) -> None:
+        """Append the episode's metrics to ``metrics_path`` (lerobot-eval only aggregates success
+        and reward, so this is where wrong_object and near_miss are summed from)."""
+        if not self.metrics_path:
+            return
+        row = {
+            "task": self.task,
+            "episode_seed": self._episode_seed,
+            "instruction": self.task_description,
+            "steps": self._steps,
+            **{k: (bool(v) if isinstance(v, bool) else float(v)) for k, v in info.items()},
+        }
+        path = Path(self.metrics_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a") as f:  # one short line per write: safe across async workers
+            f.write(json.dumps(row) + os.linesep)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

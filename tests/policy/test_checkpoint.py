@@ -1,0 +1,145 @@
+"""Checkpoints: tag_pi0 round trip, plain pi0 checkpoints, strict loading, and the hub push path."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from safetensors.torch import load_file, save_file
+
+from lerobot.configs.default import DatasetConfig
+from lerobot.configs.train import TrainPipelineConfig
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+from lerobot.policies.pi0.configuration_pi0 import PI0Config
+from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
+
+from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
+from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy, TAGPI0Pytorch
+
+from .helpers import make_config, make_policy, noise_for, preprocess, raw_observation
+
+
+def assert_same_weights(a, b, skip=()):
+    sa, sb = a.state_dict(), b.state_dict()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        if not any(s in k for s in skip):
+            assert torch.equal(sa[k], sb[k]), k
+
+
+def test_save_and_load_round_trip_with_processors(tmp_path):
+    policy = make_policy(seed=3, guidance_scale=1.5, uncond_mode="black")
+    pre, post = make_tag_pi0_processors(policy)
+    policy.save_pretrained(tmp_path)
+    pre.save_pretrained(tmp_path)
+    post.save_pretrained(tmp_path)
+    assert json.loads((tmp_path / "config.json").read_text())["type"] == "tag_pi0"
+
+    cls = get_policy_class("tag_pi0")
+    assert cls is TAGPI0Policy
+    loaded = cls.from_pretrained(tmp_path)
+    assert isinstance(loaded.config, TAGPI0Config)
+    assert (loaded.config.guidance_scale, loaded.config.uncond_mode, loaded.config.model_size) == (1.5, "black", "tiny")
+    assert_same_weights(policy, loaded)
+
+    pre2, _ = make_pre_post_processors(loaded.config, pretrained_path=str(tmp_path))
+    obs = raw_observation(2)
+    b1, b2 = pre(dict(obs)), pre2(dict(obs))
+    assert torch.equal(b1["observation.language.tokens"], b2["observation.language.tokens"])
+    noise = noise_for(policy, 2)
+    assert torch.equal(policy.predict_action_chunk(b1, noise=noise.clone()), loaded.predict_action_chunk(b2, noise=noise.clone()))
+
+
+def make_tag_pi0_processors(policy):
+    from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
+
+    return make_tag_pi0_pre_post_processors(policy.config)
+
+
+def test_missing_weights_is_an_error_not_random_weights(tmp_path):
+    make_config()._save_pretrained(tmp_path)
+    with pytest.raises(FileNotFoundError, match="model.safetensors"):
+        TAGPI0Policy.from_pretrained(tmp_path)
+
+
+def write_pi0_checkpoint(policy, path: Path, openpi_keys: bool):
+    """A checkpoint as LeRobot's pi0 writes it: a ``pi0`` config and pi0's parameter names."""
+    c = policy.config
+    PI0Config(device="cpu", chunk_size=c.chunk_size, n_action_steps=c.n_action_steps)._save_pretrained(path)
+    state = {k: v.clone().contiguous() for k, v in policy.state_dict().items()}
+    if openpi_keys:
+        # openpi conversions: no "model." prefix, older MLP names, no (unused) language-model heads
+        state = {
+            k.removeprefix("model.").replace("action_time_mlp_", "time_mlp_"): v
+            for k, v in state.items()
+            if "lm_head" not in k
+        }
+    save_file(state, str(path / "model.safetensors"))
+
+
+@pytest.mark.parametrize("openpi_keys", [False, True])
+def test_plain_pi0_checkpoint_loads_into_tag_pi0_with_weights_unchanged(tmp_path, openpi_keys):
+    source = make_policy(seed=7)
+    write_pi0_checkpoint(source, tmp_path, openpi_keys)
+    assert json.loads((tmp_path / "config.json").read_text())["type"] == "pi0"
+    loaded = TAGPI0Policy.from_pretrained(tmp_path, config=make_config(guidance_scale=1.25))
+    assert_same_weights(source, loaded, skip=("lm_head",) if openpi_keys else ())
+
+
+def test_incomplete_checkpoint_is_refused_with_the_keys_named(tmp_path):
+    source = make_policy()
+    source.save_pretrained(tmp_path)
+    state = load_file(str(tmp_path / "model.safetensors"))
+    dropped = "model.action_out_proj.weight"
+    del state[dropped]
+    save_file(state, str(tmp_path / "model.safetensors"))
+    with pytest.raises(ValueError, match=dropped):
+        TAGPI0Policy.from_pretrained(tmp_path)
+
+
+def test_full_size_has_exactly_lerobot_pi0_parameters():
+    """So ``lerobot/pi0_base`` loads strictly into tag_pi0 (checked on the meta device: no memory)."""
+    with torch.device("meta"):
+        ours = TAGPI0Pytorch(TAGPI0Config(device="cpu")).state_dict()
+        theirs = PI0Pytorch(PI0Config(device="cpu")).state_dict()
+    assert ours.keys() == theirs.keys()
+    assert all(ours[k].shape == theirs[k].shape for k in ours)
+
+
+def test_push_to_hub_goes_through_lerobot_with_a_tag_model_card(tmp_path, monkeypatch):
+    import lerobot.policies.pretrained as pretrained
+
+    uploaded = {}
+
+    class FakeRepo:
+        repo_id = "me/tag-test"
+
+    class FakeApi:
+        def create_repo(self, repo_id, private=None, exist_ok=False):
+            uploaded["create"] = repo_id
+            return FakeRepo()
+
+        def upload_folder(self, repo_id, repo_type, folder_path, **kwargs):
+            folder = Path(folder_path)
+            uploaded["files"] = sorted(p.name for p in folder.iterdir())
+            uploaded["readme"] = (folder / "README.md").read_text()
+            uploaded["config"] = json.loads((folder / "config.json").read_text())
+
+            class Info:
+                class repo_url:  # noqa: N801
+                    url = "https://example.invalid/me/tag-test"
+
+            return Info()
+
+    monkeypatch.setattr(pretrained, "HfApi", FakeApi)
+    # ModelCard.validate posts the card's YAML to the hub: intercept it too.
+    monkeypatch.setattr(pretrained.ModelCard, "validate", lambda self, *a, **k: uploaded.setdefault("validated", True))
+    policy = make_policy(repo_id="me/tag-test", guidance_scale=1.5, uncond_mode="black")
+    cfg = TrainPipelineConfig(dataset=DatasetConfig(repo_id="me/data"), policy=policy.config, output_dir=tmp_path)
+    policy.push_model_to_hub(cfg)
+    assert uploaded["create"] == "me/tag-test" and uploaded["validated"]
+    assert {"model.safetensors", "config.json", "README.md", "train_config.json"} <= set(uploaded["files"])
+    assert uploaded["config"]["type"] == "tag_pi0"
+    readme = uploaded["readme"]
+    assert "Target-Agnostic Guidance" in readme and "| guidance_scale (w) | 1.5 |" in readme
+    assert "| uncond_mode | black |" in readme and "tag_pi0" in readme
