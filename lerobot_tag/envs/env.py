@@ -39,6 +39,7 @@ from .tasks import (
     parse_perturbation,
     parse_task,
     sample_layout,
+    validate_options,
 )
 
 N_SUBSTEPS = 20  # 20 x 2 ms = one 40 ms control step
@@ -72,17 +73,10 @@ class TagClutterEnv(gym.Env):
         metrics_path: str | None = None,
         render_mode: str = "rgb_array",
     ):
+        validate_options(
+            task, num_distractors, image_size, stream_cameras, perturbation, perturbation_strength, episode_length
+        )
         self.family, self.lookalike = parse_task(task)
-        if not 0 <= num_distractors <= MAX_DISTRACTORS:
-            raise ValueError(
-                f"num_distractors={num_distractors} is out of range; use --env.num_distractors between 0 "
-                f"and {MAX_DISTRACTORS}."
-            )
-        if not 32 <= image_size <= 640:
-            raise ValueError(f"image_size={image_size} is out of range; use --env.image_size between 32 and 640.")
-        unknown = [c for c in stream_cameras if c not in CAMERAS]
-        if unknown:
-            raise ValueError(f"stream_cameras {unknown} unknown; use a subset of {list(CAMERAS)}.")
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode={render_mode!r} is unsupported; use 'rgb_array'.")
         self.task = task

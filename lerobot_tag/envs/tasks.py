@@ -84,6 +84,38 @@ def parse_perturbation(name: str) -> frozenset[str]:
     return frozenset(p for p in parts if p != "none")
 
 
+def validate_options(
+    task: str,
+    num_distractors: int,
+    image_size: int,
+    stream_cameras,
+    perturbation: str,
+    perturbation_strength: float,
+    episode_length: int | None,
+) -> None:
+    """Raise ``ValueError`` naming the bad option and its fix (shared by the config and the env)."""
+    parse_task(task)
+    parse_perturbation(perturbation)
+    if not 0 <= num_distractors <= MAX_DISTRACTORS:
+        raise ValueError(
+            f"num_distractors={num_distractors} is out of range; use --env.num_distractors between 0 "
+            f"and {MAX_DISTRACTORS}."
+        )
+    if not 32 <= image_size <= 640:
+        raise ValueError(f"image_size={image_size} is out of range; use --env.image_size between 32 and 640.")
+    unknown = [c for c in stream_cameras if c not in CAMERAS]
+    if unknown or not list(stream_cameras):
+        raise ValueError(
+            f"stream_cameras={list(stream_cameras)} is invalid; use a non-empty subset of {list(CAMERAS)}."
+        )
+    if not 0.0 <= perturbation_strength <= 3.0:
+        raise ValueError(
+            f"perturbation_strength={perturbation_strength} is out of range; use a value in [0, 3]."
+        )
+    if episode_length is not None and episode_length < 1:
+        raise ValueError(f"episode_length={episode_length} must be positive (or unset for the task default).")
+
+
 def parse_task(task: str) -> tuple[str, bool]:
     """``'pick_place_lookalike'`` -> ``('pick_place', True)``; raises naming the valid tasks."""
     if task not in TASKS:
