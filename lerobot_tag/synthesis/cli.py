@@ -9,7 +9,6 @@ Shards (``--num_shards=N --shard_index=i``, each with its own ``--output.root``)
 ``lerobot-edit-dataset --operation.type merge``. See docs/synthesis.md.
 """
 
-from __future__ import annotations
 
 import json
 import logging
