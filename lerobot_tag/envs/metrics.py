@@ -116,3 +116,29 @@ class EpisodeMetrics:
             "near_miss": self.near_event and not self.success,
             "process_score": float(self.score),
         }
+
+
+METRIC_KEYS = ("is_success", "wrong_object", "near_miss", "process_score")
+
+
+def summarize(path: str) -> dict[str, float]:
+    """Mean of each metric over the episodes a ``metrics_path`` JSONL file holds (one row each)."""
+    import json
+
+    rows = [json.loads(line) for line in open(path) if line.strip()]
+    if not rows:
+        raise ValueError(f"{path} holds no episodes; was the env run with --env.metrics_path={path}?")
+    mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in METRIC_KEYS}
+    out = {f"pc_{k}": 100.0 * mean[k] for k in ("is_success", "wrong_object", "near_miss")}
+    out["avg_process_score"] = mean["process_score"]
+    out["n_episodes"] = len(rows)
+    return out
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    if len(sys.argv) != 2:
+        raise SystemExit("usage: python -m lerobot_tag.envs.metrics <metrics.jsonl>")
+    print(json.dumps(summarize(sys.argv[1]), indent=2))

@@ -1,0 +1,35 @@
+"""The scripted expert solves every task from the simulator state, with DART noise on."""
+
+import numpy as np
+import pytest
+
+from lerobot_tag.envs import TASKS
+from lerobot_tag.envs.expert import ScriptedExpert, run_expert_episode
+
+N_EPISODES = 20
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_success_rate(make_tag_env, task):
+    # The hardest clutter (6 distractors); 32 px because pixels play no part here.
+    env = make_tag_env(task=task, num_distractors=6, image_size=32)
+    results = [run_expert_episode(env, seed=seed) for seed in range(N_EPISODES)]
+    success = np.mean([r["is_success"] for r in results])
+    assert success >= 0.95, f"{task}: expert success {success:.0%} < 95%"
+    assert not any(r["wrong_object"] for r in results if r["is_success"] and task.startswith("reach"))
+    assert all(r["process_score"] == 1.0 for r in results if r["is_success"])
+
+
+def test_dart_noise_is_seeded_and_records_clean_actions(make_tag_env):
+    env = make_tag_env(task="pick_place", image_size=32)
+    env.reset(seed=0)
+    a, b = ScriptedExpert(env, seed=7), ScriptedExpert(env, seed=7)
+    clean_a, noisy_a = a.act()
+    clean_b, noisy_b = b.act()
+    np.testing.assert_array_equal(noisy_a, noisy_b)
+    np.testing.assert_array_equal(clean_a, clean_b)
+    assert not np.array_equal(clean_a, noisy_a)
+    assert clean_a[3] == noisy_a[3]  # the gripper command is never perturbed
+    quiet = ScriptedExpert(env, noise_std=0.0, seed=7)
+    clean_q, noisy_q = quiet.act()
+    np.testing.assert_array_equal(clean_q, noisy_q)

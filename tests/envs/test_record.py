@@ -1,0 +1,60 @@
+"""The recorder writes a LeRobotDataset v3 with every stream, through LeRobot's own API."""
+
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_tag import naming
+from lerobot_tag.envs.configs import TagClutterEnvConfig
+from lerobot_tag.envs.record import RecordConfig, record
+
+
+def _cfg(root, n, **kw):
+    return RecordConfig(
+        env=TagClutterEnvConfig(task="reach", num_distractors=2, image_size=48),
+        root=str(root),
+        repo_id="local/tag_test",
+        num_episodes=n,
+        **kw,
+    )
+
+
+def test_record_then_resume_loads_with_every_stream(tmp_path):
+    root = tmp_path / "ds"
+    record(_cfg(root, 2))
+    with pytest.raises(FileExistsError, match="--resume=true"):
+        record(_cfg(root, 3))
+    record(_cfg(root, 3, resume=True))
+
+    ds = LeRobotDataset("local/tag_test", root=root)
+    assert ds.num_episodes == 3
+    assert ds.fps == 25
+    cams = ["front", "wrist"]
+    streams = [naming.camera_key(c) for c in cams]
+    streams += [naming.stream_key(naming.camera_key(c), s) for c in cams for s in naming.Stream]
+    for key in streams:
+        assert key in ds.meta.features, key
+        assert key in ds.meta.stats, key
+    for c in cams:
+        assert ds.meta.features[naming.target_mask_key(naming.camera_key(c))]["dtype"] == "image"
+        assert naming.erased_key(naming.camera_key(c)) in ds.meta.video_keys
+        assert naming.background_key(naming.camera_key(c)) in ds.meta.video_keys
+    frame = ds[0]
+    for key in streams:
+        assert frame[key].shape == (3, 48, 48), key
+    assert frame["task"].startswith("go to the ")
+    assert frame["action"].shape == (4,) and frame["observation.state"].shape == (4,)
+    mask = frame[naming.target_mask_key("observation.images.front")]
+    assert set(torch.unique(mask).tolist()) <= {0.0, 1.0}
+    # Episodes come from distinct seeds: resuming did not repeat the first ones.
+    tasks = [ds[int(i)]["task"] for i in ds.meta.episodes["dataset_from_index"]]
+    starts = [ds[int(i)]["observation.state"].numpy() for i in ds.meta.episodes["dataset_from_index"]]
+    assert len({tuple(np.round(s, 5)) for s in starts}) == 3, tasks
+
+
+def test_bad_record_config_names_the_fix(tmp_path):
+    with pytest.raises(ValueError, match="num_episodes"):
+        _cfg(tmp_path, 0)
+    with pytest.raises(FileNotFoundError, match="drop --resume"):
+        record(_cfg(tmp_path / "missing", 1, resume=True))
