@@ -1,0 +1,65 @@
+"""Env steps per second of tag_clutter with 0, 1 and all counterfactual streams, at 96 and 128 px.
+
+    MUJOCO_GL=egl python benchmarks/env_throughput.py [--steps 200] [--task pick_place]
+
+Prints a table and a JSON line. Each step is physics (20 x 2 ms substeps), both cameras, and the
+enabled streams for both cameras (erased renders once more per camera, target_mask runs a
+segmentation pass per camera, background is rendered at reset only). Random actions; episodes
+reset on termination, reset time included.
+"""
+
+import argparse
+import json
+import os
+import platform
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from lerobot_tag.envs.env import TagClutterEnv  # noqa: E402
+
+CONFIGS = {
+    "none": {},
+    "erased": {"erased": True},
+    "all": {"erased": True, "background": True, "target_mask": True},
+}
+
+
+def measure(task: str, size: int, streams: dict, steps: int, seed: int = 0) -> float:
+    env = TagClutterEnv(task=task, image_size=size, num_distractors=3, **streams)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    for _ in range(5):  # warm up the renderer
+        env.step(rng.uniform(-1, 1, 4))
+    start = time.perf_counter()
+    for i in range(steps):
+        _, _, terminated, _, _ = env.step(rng.uniform(-1, 1, 4))
+        if terminated or (i + 1) % env.episode_length == 0:
+            env.reset(seed=seed + i)
+    rate = steps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--task", default="pick_place")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[96, 128])
+    args = ap.parse_args()
+    rows = []
+    for size in args.sizes:
+        for name, streams in CONFIGS.items():
+            rows.append({"image_size": size, "streams": name, "steps_per_s": measure(args.task, size, streams, args.steps)})
+    print(f"task={args.task}  steps={args.steps}  MUJOCO_GL={os.environ['MUJOCO_GL']}  cpus={os.cpu_count()}")
+    print(f"{'px':>5} | {'streams':<8} | {'steps/s':>8} | {'ms/step':>8}")
+    print("-" * 40)
+    for r in rows:
+        print(f"{r['image_size']:>5} | {r['streams']:<8} | {r['steps_per_s']:>8.1f} | {1000 / r['steps_per_s']:>8.2f}")
+    print(json.dumps({"benchmark": "env_throughput", "task": args.task, "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(), "results": rows}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""Draw one picture per task: original, erased, background (and target mask) for both cameras.
+
+    MUJOCO_GL=egl python -m lerobot_tag.envs.pictures --out docs/images
+
+The frame is taken from a scripted-expert episode, part-way through, so that the arm and the
+target are both in view.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from .. import naming
+from .env import TagClutterEnv
+from .expert import ScriptedExpert
+from .tasks import CAMERAS, TASKS
+
+COLUMNS = ("original", "erased", "background", "target_mask")
+
+
+def expert_frame(task: str, seed: int, size: int, fraction: float) -> tuple[dict, str]:
+    env = TagClutterEnv(
+        task=task, num_distractors=4, image_size=size, erased=True, background=True, target_mask=True
+    )
+    obs, _ = env.reset(seed=seed)
+    expert = ScriptedExpert(env, noise_std=0.0, seed=seed)
+    frames = [obs]
+    for _ in range(env.episode_length):
+        _, action = expert.act()
+        obs, _, terminated, _, _ = env.step(action)
+        frames.append(obs)
+        if terminated:
+            break
+    instruction = env.task_description
+    env.close()
+    return frames[int(fraction * (len(frames) - 1))]["pixels"], instruction
+
+
+def grid(pixels: dict, title: str, scale: int = 2) -> Image.Image:
+    size = pixels["front"].shape[0] * scale
+    pad, head = 4, 18
+    img = Image.new("RGB", (len(COLUMNS) * (size + pad) + pad + 44, len(CAMERAS) * (size + pad) + 2 * head), "white")
+    draw = ImageDraw.Draw(img)
+    draw.text((pad, 2), title, fill="black")
+    for j, col in enumerate(COLUMNS):
+        draw.text((44 + pad + j * (size + pad), head + 2), col, fill="black")
+    for i, cam in enumerate(CAMERAS):
+        y = 2 * head + i * (size + pad)
+        draw.text((pad, y + size // 2), cam, fill="black")
+        for j, col in enumerate(COLUMNS):
+            key = cam if col == "original" else naming.stream_key(cam, col)
+            tile = Image.fromarray(pixels[key]).resize((size, size), Image.NEAREST)
+            img.paste(tile, (44 + pad + j * (size + pad), y))
+    return img
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="tag_clutter pictures for the docs")
+    ap.add_argument("--out", default="docs/images")
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--seed", type=int, default=3)
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for task in TASKS:
+        fraction = 0.5 if task.startswith("reach") else 0.45
+        pixels, instruction = expert_frame(task, args.seed, args.size, fraction)
+        path = out / f"tag_clutter_{task}.png"
+        grid(pixels, f"{task}: \"{instruction}\"").save(path)
+        print(path)
+
+
+if __name__ == "__main__":
+    main()
