@@ -5,14 +5,12 @@ from __future__ import annotations
 import torch
 
 from lerobot.configs import FeatureType, PolicyFeature
-from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
-from lerobot.policies.pi0.modeling_pi0 import PI0Policy, PI0Pytorch
-from lerobot.utils.constants import OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 
 from lerobot_tag import naming
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
 from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
+from lerobot_tag.policies.tag_pi0.reference import two_pass_tag
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
 RES = 64
@@ -79,38 +77,8 @@ def expected_uncond_front(batch: dict, mode: str) -> torch.Tensor:
 
 
 def two_pass_reference(policy, cond_batch: dict, uncond_batch: dict, w: float, noise: torch.Tensor):
-    """The naive TAG: two separate prefixes and expert calls per step, with LeRobot's own PI0Pytorch."""
-    model = policy.model
-
-    def prefix(batch):
-        images, img_masks = PI0Policy._preprocess_images(policy, batch)
-        embs, pad, att = PI0Pytorch.embed_prefix(
-            model, images, img_masks, batch[OBS_LANGUAGE_TOKENS], batch[OBS_LANGUAGE_ATTENTION_MASK]
-        )
-        att_4d = prepare_attention_masks_4d(make_att_2d_masks(pad, att))
-        _, kv = model.paligemma_with_expert.forward(
-            attention_mask=att_4d,
-            position_ids=torch.cumsum(pad, dim=1) - 1,
-            past_key_values=None,
-            inputs_embeds=[embs, None],
-            use_cache=True,
-        )
-        return pad, kv
-
-    state = policy.prepare_state(cond_batch)
-    with torch.no_grad():
-        pad_c, kv_c = prefix(cond_batch)
-        pad_u, kv_u = prefix(uncond_batch)
-        steps = policy.config.num_inference_steps
-        dt = -1.0 / steps
-        x, norms = noise, []
-        for step in range(steps):
-            t = torch.full((noise.shape[0],), 1.0 + step * dt)
-            v_c = PI0Pytorch.denoise_step(model, state, pad_c, kv_c, x, t)
-            v_u = PI0Pytorch.denoise_step(model, state, pad_u, kv_u, x, t)
-            norms.append((v_c - v_u).flatten(1).norm(dim=1))
-            x = x + dt * (v_u + w * (v_c - v_u))
-    return x[:, :, :ACTION_DIM], torch.stack(norms)
+    """The naive TAG: two prefixes and two expert calls per step, with LeRobot's own PI0Pytorch."""
+    return two_pass_tag(policy, cond_batch, uncond_batch, w, noise)
 
 
 def noise_for(policy, batch_size: int, seed: int = 1) -> torch.Tensor:
