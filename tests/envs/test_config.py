@@ -86,3 +86,9 @@ def test_instruction_words_cover_every_instruction():
             # The instruction names exactly one object in the scene.
             phrases = [o.phrase for o in layout.objects]
             assert phrases.count(layout.target.phrase) == 1
+
+
+def test_policy_tiny_vocabulary_covers_instruction_words():
+    from lerobot_tag.policies.tag_pi0.tokenizer import TINY_VOCABULARY
+
+    assert set(INSTRUCTION_WORDS) <= set(TINY_VOCABULARY)
