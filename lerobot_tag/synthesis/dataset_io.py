@@ -77,7 +77,7 @@ def user_feature_keys(dataset: LeRobotDataset) -> list[str]:
 def output_features(dataset: LeRobotDataset, cameras: list[str], streams: list[str]) -> dict:
     """Source features plus, per camera, ``_erased`` + ``_target_mask`` and/or ``_background``.
 
-    New streams copy the camera's dtype (image or video) and shape, so LeRobot stores them the same way.
+    ``_erased`` / ``_background`` copy the camera's dtype (image or video) and shape; masks are images.
     """
     features = {}
     for k in user_feature_keys(dataset):
@@ -92,6 +92,9 @@ def output_features(dataset: LeRobotDataset, cameras: list[str], streams: list[s
             new.append(naming.background_key(cam))
         for key in new:
             features[key] = dict(base)
+        if naming.target_mask_key(cam) in features:
+            # Masks stay exact: PNG images, not lossy video (as the env recorder stores them too).
+            features[naming.target_mask_key(cam)]["dtype"] = "image"
     return features
 
 

@@ -46,3 +46,20 @@ def test_format_phrases_for_grounding_dino():
     assert format_phrases(["Red Cube.", " robot arm "]) == "red cube . robot arm ."
     with pytest.raises(ValueError):
         format_phrases([" ", "."])
+
+
+def test_region_scores_and_iou():
+    from lerobot_tag.synthesis.metrics import mask_iou, region_scores
+
+    rng = np.random.default_rng(0)
+    ref = rng.integers(0, 255, (2, 20, 20, 3), dtype=np.uint8)
+    mask = np.zeros((2, 20, 20), bool)
+    mask[:, 5:10, 5:10] = True
+    pred = ref.copy()
+    pred[mask] = 0
+    s = region_scores(pred, ref, mask)
+    assert s["psnr_outside"] == float("inf") and s["psnr_inside"] < 10
+    assert s["ssim_inside"] < s["ssim_outside"] <= 1.0
+    assert region_scores(ref, ref, np.zeros_like(mask))["psnr_inside"] is None
+    assert mask_iou(mask, mask) == 1.0 and mask_iou(mask, ~mask) == 0.0
+    assert mask_iou(np.zeros_like(mask), np.zeros_like(mask)) is None

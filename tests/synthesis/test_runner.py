@@ -161,3 +161,30 @@ def test_bad_input_errors_name_the_fix(scripted, toy_source, tmp_path):
     (tmp_path / "taken").mkdir()
     with pytest.raises(FileExistsError, match="already exists"):
         run(config(toy_source, tmp_path / "taken"), synthesizer=Counting(scripted))
+
+
+def test_video_dataset_in_video_streams_out_masks_as_images(scripted, tmp_path):
+    from lerobot_tag.synthesis.toy_dataset import write_toy_dataset
+
+    src = tmp_path / "video_src"
+    write_toy_dataset(src, repo_id="local/toy_video", num_episodes=2, num_frames=4, use_videos=True,
+                      with_ground_truth=False, wrist=True)
+    out = tmp_path / "out"
+    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_video", root=str(src)),
+                           output=OutputSpec(root=str(out)))  # default cameras: every non-wrist one
+    report = run(cfg, synthesizer=Counting(scripted))
+    assert report["cameras"] == [CAM]
+    ds = LeRobotDataset("local/toy_video_tag", root=out)
+    f = ds.meta.features
+    assert f[naming.erased_key(CAM)]["dtype"] == "video" and f[naming.background_key(CAM)]["dtype"] == "video"
+    assert f[naming.target_mask_key(CAM)]["dtype"] == "image"
+    assert naming.erased_key("observation.images.wrist") not in f
+    item = ds[3]
+    assert item[naming.erased_key(CAM)].shape == item[CAM].shape == item["observation.images.wrist"].shape
+
+
+def test_every_episode_dropped_still_writes_a_report(scripted, toy_source, tmp_path):
+    out = tmp_path / "out"
+    report = run(config(toy_source, out), synthesizer=Counting(scripted, drop={0, 1, 2}))
+    assert report["summary"]["kept"] == 0 and report["summary"]["dropped"] == 3
+    assert json.loads((out / REPORT_NAME).read_text())["summary"]["dropped"] == 3
