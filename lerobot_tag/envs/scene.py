@@ -23,6 +23,9 @@ FRONT_CAMERA, WRIST_CAMERA = CAMERAS
 FRONT_POS = np.array([1.8, 0.75, 1.1])
 FRONT_LOOKAT = np.array([1.27, 0.75, 0.40])
 FRONT_FOVY = 48.0
+# Two tiny parts of the Fetch base (the e-stop button and the laser scanner) carry 15k of the
+# model's 25k rendered triangles; never drawing them makes a frame about a third cheaper on a CPU.
+UNDRAWN_GEOMS = ("robot0:estop_link", "robot0:laser_link")
 # Gripper pointing down (Fetch's own reset orientation).
 GRIPPER_QUAT = np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
 
@@ -185,6 +188,7 @@ def build_model(n_objects: int, with_zone: bool) -> tuple[mujoco.MjModel, SceneI
         cameras={c: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c) for c in CAMERAS},
     )
     model.geom_rgba[ids.mocap_geoms, 3] = 0.0
+    model.geom_rgba[[gid(n) for n in UNDRAWN_GEOMS], 3] = 0.0
     # The mocap weld must hold the gripper at the mocap pose itself, not at the offset MuJoCo
     # computes from the compile-time pose (gymnasium-robotics' reset_mocap_welds does the same).
     for e in range(model.neq):
