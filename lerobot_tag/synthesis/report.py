@@ -92,3 +92,17 @@ def summarize(reports: list[dict]) -> dict:
         "dropped": len(dropped),
         "dropped_episodes": [{"episode_index": r["episode_index"], "reason": r["drop_reason"]} for r in dropped],
     }
+
+
+def merge_run_reports(reports: list[dict]) -> dict:
+    """One report for shards merged in the given order (as ``lerobot-edit-dataset`` merge appends them):
+    output episode indices are shifted by the episodes kept in earlier shards."""
+    episodes, offset = [], 0
+    for rep in reports:
+        for ep in rep["episodes"]:
+            ep = dict(ep)
+            if ep.get("output_episode_index") is not None:
+                ep["output_episode_index"] += offset
+            episodes.append(ep)
+        offset += rep["summary"]["kept"]
+    return {"shards": [r["shard"] for r in reports], "summary": summarize(episodes), "episodes": episodes}

@@ -92,6 +92,8 @@ class WorkDir:
 
     def check_or_write_fingerprint(self, fingerprint: dict) -> None:
         self.episodes.mkdir(parents=True, exist_ok=True)
+        for stale in self.episodes.glob(".*"):  # temporary files of writes a kill interrupted
+            stale.unlink(missing_ok=True)
         f = self.path / "config.json"
         if f.exists():
             old = json.loads(f.read_text())

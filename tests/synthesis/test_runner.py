@@ -135,6 +135,11 @@ def test_shards_merge_with_lerobot_aggregation(scripted, toy_source, tmp_path):
         report = run(cfg, synthesizer=Counting(scripted))
         assert report["shard"]["episodes"] == ([0, 1] if i == 0 else [2])
         roots.append(root)
+    from lerobot_tag.synthesis.report import merge_run_reports
+
+    merged_report = merge_run_reports([json.loads((r / REPORT_NAME).read_text()) for r in roots])
+    assert [e["output_episode_index"] for e in merged_report["episodes"]] == [0, 1, 2]
+    assert merged_report["summary"]["kept"] == 3
     merged = tmp_path / "merged"
     aggregate_datasets(["local/shard0", "local/shard1"], "local/merged", roots=roots, aggr_root=merged)
     ds = LeRobotDataset("local/merged", root=merged)
