@@ -100,7 +100,6 @@ def main() -> None:
     def tag(mode: str, reset: bool = False):
         def run():
             policy.config.uncond_mode = mode
-            policy._uncond_source.mode = policy.config.uncond
             if reset:
                 policy.reset()
             policy.predict_action_chunk(batch(), noise=noise)

@@ -142,8 +142,10 @@ def bench_backends(cfg: BenchConfig, samples) -> list[dict]:
             seconds += time.perf_counter() - t0
             frames_done += len(frames)
             per_ep.append({"episode": ep, "camera": cam, "frames": len(frames), **region_scores(out, erased, mask)})
+        cams = sorted({r["camera"] for r in per_ep})
+        by_camera = {naming.camera_name(c): pooled([r for r in per_ep if r["camera"] == c]) for c in cams}
         rows.append({"backend": name, **pooled(per_ep), "fps": frames_done / seconds if seconds > 0 and inpainter is not None else None,
-                     "episodes": per_ep})
+                     "by_camera": by_camera if len(cams) > 1 else {}, "episodes": per_ep})
     return rows
 
 
@@ -197,7 +199,7 @@ def fmt(x, digits=2):
 def print_tables(result: dict) -> None:
     print(f"\nDataset: {result['dataset']}  ({result['samples']} episode-cameras, {result['frames']} frames, "
           f"true masks dilated {result['dilation_kernel']}x{result['dilation_kernel']})")
-    print("\nInpainting given the true masks (vs exact erased frames)")
+    print("\nInpainting given the true masks (vs exact erased frames; frame-weighted means of per-episode scores)")
     print(f"| {'backend':<16} | PSNR in | SSIM in | PSNR out | SSIM out | frames/s |")
     print(f"|{'-' * 18}|---------|---------|----------|----------|----------|")
     for r in result["backends"]:
@@ -206,6 +208,10 @@ def print_tables(result: dict) -> None:
             continue
         print(f"| {r['backend']:<16} | {fmt(r['psnr_inside']):>7} | {fmt(r['ssim_inside'], 3):>7} | "
               f"{fmt(r['psnr_outside']):>8} | {fmt(r['ssim_outside'], 3):>8} | {fmt(r['fps'], 0):>8} |")
+        for cam, c in r["by_camera"].items():
+            label = f"  [{cam}]"
+            print(f"| {label:<16} | {fmt(c['psnr_inside']):>7} | {fmt(c['ssim_inside'], 3):>7} | "
+                  f"{fmt(c['psnr_outside']):>8} | {fmt(c['ssim_outside'], 3):>8} | {'':>8} |")
     p = result.get("pipeline")
     if p is None:
         print("\nFull pipeline: not run (give --models.vlm, --models.detector and --models.tracker as local paths).")

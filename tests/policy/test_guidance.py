@@ -161,3 +161,15 @@ def test_rtc_path_works_with_guidance():
     policy.config.guidance_scale = 1.0
     plain = PI0Policy.predict_action_chunk(policy, batch, noise=noise.clone(), **kwargs)
     assert torch.equal(policy.predict_action_chunk(batch, noise=noise.clone(), **kwargs), plain)
+
+
+def test_changing_mode_on_a_loaded_policy_takes_effect_without_stale_cache():
+    policy = make_policy(guidance_scale=1.5, uncond_mode="background")
+    batch = preprocess(policy, raw_observation(2))
+    noise = noise_for(policy, 2)
+    policy.predict_action_chunk(batch, noise=noise.clone())  # caches the background embedding
+    policy.config.uncond_mode = "black"
+    uncond_batch = dict(batch)
+    uncond_batch[FRONT] = expected_uncond_front(batch, "black")
+    expected, _ = two_pass_reference(policy, batch, uncond_batch, 1.5, noise.clone())
+    torch.testing.assert_close(policy.predict_action_chunk(batch, noise=noise.clone()), expected, atol=2e-5, rtol=1e-4)

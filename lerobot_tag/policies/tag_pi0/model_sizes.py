@@ -50,12 +50,13 @@ class ModelSize:
 
 
 MODEL_SIZES: dict[str, ModelSize] = {
-    # 5M parameters: 64 px images with patch 16 (16 tokens per camera), 4-layer towers.
+    # 4.4M parameters (an fp32 checkpoint under 18 MB): 64 px images with patch 16 (16 tokens per
+    # camera), 4-layer towers.
     "tiny": ModelSize(
-        vlm=GemmaConfig(width=192, depth=4, mlp_dim=768, num_heads=8, num_kv_heads=1, head_dim=32),
+        vlm=GemmaConfig(width=192, depth=4, mlp_dim=512, num_heads=8, num_kv_heads=1, head_dim=32),
         expert=GemmaConfig(width=128, depth=4, mlp_dim=512, num_heads=8, num_kv_heads=1, head_dim=32),
         vision=VisionSize(
-            hidden_size=192, num_hidden_layers=4, num_attention_heads=4, intermediate_size=768, patch_size=16
+            hidden_size=192, num_hidden_layers=4, num_attention_heads=4, intermediate_size=512, patch_size=16
         ),
         image_resolution=(64, 64),
         tokenizer_max_length=16,

@@ -119,7 +119,6 @@ class TAGPI0Pytorch(PI0Pytorch):
     """pi0's flow-matching model plus a guided sampler; the full size is LeRobot's model unchanged."""
 
     def __init__(self, config: TAGPI0Config, rtc_processor: RTCProcessor | None = None):
-        self.last_guidance_residual_norms: Tensor | None = None
         size = config.size
         if size is None:
             super().__init__(config, rtc_processor=rtc_processor)
@@ -247,8 +246,9 @@ class TAGPI0Policy(PI0Policy):
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         self.config = config
-        self._uncond_source = UncondImageSource(config.uncond, config.background_images)
-        self._static_uncond_cache: dict[str, tuple[Tensor, Tensor]] = {}
+        self._uncond_source = UncondImageSource(config)
+        # (mode, camera) -> (the uncond image, its SigLIP embedding), for the static modes.
+        self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}
         self.init_rtc_processor()
         self.model = TAGPI0Pytorch(config, rtc_processor=self.rtc_processor)
         if config.gradient_checkpointing:
@@ -306,11 +306,12 @@ class TAGPI0Policy(PI0Policy):
 
         ``guided`` is in ``image_features`` order, as ``_preprocess_images`` returns images.
         """
+        mode = self.config.uncond
         raw = {key: self._uncond_source(batch, key) for key in guided}
         embs: dict[str, Tensor] = {}
-        if self.config.uncond.is_static:
+        if mode.is_static:
             for key, image in raw.items():
-                cached = self._static_uncond_cache.get(key)
+                cached = self._static_uncond_cache.get((mode.value, key))
                 if cached is not None and cached[0].shape == image.shape and torch.equal(cached[0], image):
                     embs[key] = cached[1]
         todo = {key: image for key, image in raw.items() if key not in embs}
@@ -319,8 +320,8 @@ class TAGPI0Policy(PI0Policy):
             images, _ = self._preprocess_images(todo)
             for (key, image), emb in zip(todo.items(), self.model.embed_images(images[: len(todo)]), strict=True):
                 embs[key] = emb
-                if self.config.uncond.is_static:
-                    self._static_uncond_cache[key] = (image.clone(), emb)
+                if mode.is_static:
+                    self._static_uncond_cache[(mode.value, key)] = (image.clone(), emb)
         return embs
 
     @classmethod

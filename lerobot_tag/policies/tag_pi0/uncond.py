@@ -14,18 +14,25 @@ import torch.nn.functional as F  # noqa: N812
 from torch import Tensor
 
 from ... import naming
-from .configuration_tag_pi0 import UncondMode
+from .configuration_tag_pi0 import TAGPI0Config, UncondMode
 
 MASK_FILL = {UncondMode.GRAY_MASK: 0.5, UncondMode.BLACK_MASK: 0.0}
 
 
 class UncondImageSource:
-    """Makes the uncond image of a guided camera from the observation (or a configured file)."""
+    """Makes the uncond image of a guided camera from the observation (or a configured file).
 
-    def __init__(self, mode: UncondMode, background_images: dict[str, str] | None = None):
-        self.mode = UncondMode(mode)
-        self.background_files = {naming.camera_key(k): v for k, v in (background_images or {}).items()}
-        self._loaded_files: dict[str, Tensor] = {}
+    It reads ``uncond_mode`` and ``background_images`` from the config at every call, so changing
+    them on a loaded policy (a sweep over modes) takes effect at once.
+    """
+
+    def __init__(self, config: TAGPI0Config):
+        self.config = config
+        self._loaded_files: dict[str, tuple[str, Tensor]] = {}
+
+    @property
+    def mode(self) -> UncondMode:
+        return self.config.uncond
 
     def __call__(self, batch: dict[str, Tensor], camera: str) -> Tensor:
         image = batch[camera]
@@ -59,8 +66,9 @@ class UncondImageSource:
         key = naming.background_key(camera)
         if key in batch:
             return self._stream(batch, camera, naming.Stream.BACKGROUND)
-        if camera in self.background_files:
-            return self._background_file(camera, batch[camera])
+        files = {naming.camera_key(k): v for k, v in self.config.background_images.items()}
+        if camera in files:
+            return self._background_file(camera, files[camera], batch[camera])
         raise ValueError(
             f"uncond_mode='background' needs a background image for camera {camera!r}. Provide the observation "
             f"key {key!r} (the built-in tag_clutter envs render it), or a file per camera with "
@@ -68,9 +76,9 @@ class UncondImageSource:
             f"or use --policy.uncond_mode=black, which needs nothing."
         )
 
-    def _background_file(self, camera: str, like: Tensor) -> Tensor:
-        if camera not in self._loaded_files:
-            path = Path(self.background_files[camera]).expanduser()
+    def _background_file(self, camera: str, file: str, like: Tensor) -> Tensor:
+        if self._loaded_files.get(camera, (None,))[0] != file:
+            path = Path(file).expanduser()
             if not path.is_file():
                 raise FileNotFoundError(
                     f"background image for {camera!r} not found: {path}. Fix --policy.background_images."
@@ -79,8 +87,8 @@ class UncondImageSource:
 
             with Image.open(path) as im:
                 array = np.asarray(im.convert("RGB"), dtype=np.float32) / 255.0
-            self._loaded_files[camera] = torch.from_numpy(array).permute(2, 0, 1)[None]
-        image = self._loaded_files[camera].to(device=like.device, dtype=like.dtype)
+            self._loaded_files[camera] = (file, torch.from_numpy(array).permute(2, 0, 1)[None])
+        image = self._loaded_files[camera][1].to(device=like.device, dtype=like.dtype)
         if image.shape[2:] != like.shape[2:]:
             image = F.interpolate(image, size=like.shape[2:], mode="bilinear", antialias=True, align_corners=False)
         return image
