@@ -88,7 +88,8 @@ def apply_model_perturbations(
     cam_shift = rng.uniform(-1, 1, size=3) * np.array([0.12, 0.15, 0.12]) * strength
     look_shift = rng.uniform(-1, 1, size=3) * np.array([0.05, 0.08, 0.03]) * strength
     fovy_shift = rng.uniform(-1, 1) * 5.0 * strength
-    light_gain = float(np.exp(rng.uniform(-0.6, 0.5) * strength))
+    light_gain = float(np.exp(rng.uniform(-0.9, 0.6) * strength))
+    light_tint = 1.0 + rng.uniform(-0.2, 0.2, size=3) * strength
     light_tilt = rng.uniform(-0.7, 0.7, size=2) * strength
     table_rgb = rng.uniform(0.15, 0.9, size=3)
     floor_rgb = rng.uniform(0.1, 0.6, size=3)
@@ -101,12 +102,13 @@ def apply_model_perturbations(
         model.cam_fovy[cam] = FRONT_FOVY + fovy_shift
         drawn.update(cam_dx=cam_shift[0], cam_dy=cam_shift[1], cam_dz=cam_shift[2], fovy=FRONT_FOVY + fovy_shift)
     if "lighting" in suites:
-        model.light_diffuse[:] = np.clip(defaults.light_diffuse * light_gain, 0, 1)
-        model.light_ambient[:] = np.clip(defaults.light_ambient * light_gain, 0, 1)
+        model.light_diffuse[:] = np.clip(defaults.light_diffuse * light_gain * light_tint, 0, 1)
+        model.light_ambient[:] = np.clip(defaults.light_ambient * light_gain * light_tint, 0, 1)
         d = defaults.light_dir.copy()
         d[:, :2] += light_tilt
         model.light_dir[:] = d / np.linalg.norm(d, axis=1, keepdims=True)
-        model.vis.headlight.diffuse[:] = np.clip(defaults.headlight_diffuse * light_gain, 0, 1)
+        model.vis.headlight.diffuse[:] = np.clip(defaults.headlight_diffuse * light_gain * light_tint, 0, 1)
+        model.vis.headlight.ambient[:] = np.clip(defaults.headlight_ambient * light_gain, 0, 1)
         drawn.update(light_gain=light_gain)
     if "texture" in suites:
         mat = defaults.table_matid

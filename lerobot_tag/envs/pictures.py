@@ -17,7 +17,7 @@ from PIL import Image, ImageDraw
 from .. import naming
 from .env import TagClutterEnv
 from .expert import ScriptedExpert
-from .tasks import CAMERAS, TASKS
+from .tasks import CAMERAS, SUITES, TASKS
 
 COLUMNS = ("original", "erased", "background", "target_mask")
 
@@ -58,6 +58,24 @@ def grid(pixels: dict, title: str, scale: int = 2) -> Image.Image:
     return img
 
 
+def perturbation_strip(task: str, seed: int, size: int, scale: int = 2) -> Image.Image:
+    """The front camera at reset for one seed under each perturbation suite."""
+    names = ("none", *SUITES)
+    tiles = []
+    for name in names:
+        env = TagClutterEnv(task=task, num_distractors=4, image_size=size, perturbation=name)
+        obs, _ = env.reset(seed=seed)
+        tiles.append(Image.fromarray(obs["pixels"]["front"]).resize((size * scale, size * scale), Image.NEAREST))
+        env.close()
+    pad, head, side = 4, 16, size * scale
+    img = Image.new("RGB", (len(names) * (side + pad) + pad, side + head + pad), "white")
+    draw = ImageDraw.Draw(img)
+    for j, (name, tile) in enumerate(zip(names, tiles, strict=True)):
+        draw.text((pad + j * (side + pad), 2), name, fill="black")
+        img.paste(tile, (pad + j * (side + pad), head))
+    return img
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="tag_clutter pictures for the docs")
     ap.add_argument("--out", default="docs/images")
@@ -72,6 +90,9 @@ def main() -> None:
         path = out / f"tag_clutter_{task}.png"
         grid(pixels, f"{task}: \"{instruction}\"").save(path)
         print(path)
+    path = out / "tag_clutter_perturbations.png"
+    perturbation_strip("pick_place", args.seed, args.size).save(path)
+    print(path)
 
 
 if __name__ == "__main__":
