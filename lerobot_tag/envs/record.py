@@ -35,7 +35,8 @@ class RecordConfig:
     num_episodes: int = 50
     seed: int = 0
     noise_std: float = 0.15  # DART noise on the executed xyz action (action units)
-    # Record the counterfactual streams (erased, background, target mask) for every camera.
+    # Record every counterfactual stream (erased, background, target mask) of --env.stream_cameras.
+    # False: record what the --env.erased / --env.background / --env.target_mask flags say.
     counterfactual: bool = True
     keep_failures: bool = False
     max_attempts_factor: float = 1.5  # give up after num_episodes * factor seeds
