@@ -19,9 +19,10 @@ find_python312() {
 # System libraries: Mesa EGL for headless MuJoCo, FFmpeg for torchcodec's video decoding (LeRobot
 # falls back to the slower pyav without it). Installed only where missing, as root with apt-get.
 system_packages() {
-    local missing=()
-    ldconfig -p | grep -q 'libEGL.so.1' || missing+=(libegl1 libgl1 libglx-mesa0 libgles2)
-    ldconfig -p | grep -q 'libavutil.so.5[6-9]' || missing+=(ffmpeg)
+    local missing=() libs
+    libs=$(ldconfig -p 2>/dev/null || true)
+    grep -q 'libEGL.so.1' <<<"$libs" || missing+=(libegl1 libgl1 libglx-mesa0 libgles2)
+    grep -q 'libavutil.so.5[6-9]' <<<"$libs" || missing+=(ffmpeg)
     [ ${#missing[@]} -eq 0 ] && return 0
     if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
         echo "installing system packages: ${missing[*]}"
