@@ -17,9 +17,9 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from lerobot_tag.envs.env import TagClutterEnv  # noqa: E402
+from lerobot_tag.envs.env import TagClutterEnv
 
 CONFIGS = {
     "none": {},
@@ -62,14 +62,29 @@ def main() -> None:
             result = measure(args.task, size, streams, args.steps, args.repeats)
             rows.append({"image_size": size, "streams": name, **result})
     load = os.getloadavg()[0]
-    print(f"task={args.task}  steps={args.steps}x{args.repeats}  MUJOCO_GL={os.environ['MUJOCO_GL']}  "
-          f"cpus={os.cpu_count()}  load={load:.1f}")
+    print(
+        f"task={args.task}  steps={args.steps}x{args.repeats}  MUJOCO_GL={os.environ['MUJOCO_GL']}  "
+        f"cpus={os.cpu_count()}  load={load:.1f}"
+    )
     print(f"{'px':>5} | {'streams':<8} | {'steps/s':>8} | {'ms/step':>8} | {'cpu ms/step':>11}")
     print("-" * 54)
     for r in rows:
-        print(f"{r['image_size']:>5} | {r['streams']:<8} | {r['steps_per_s']:>8.1f} | "
-              f"{1000 / r['steps_per_s']:>8.2f} | {r['cpu_ms_per_step']:>11.2f}")
-    print(json.dumps({"benchmark": "env_throughput", "task": args.task, "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(), "load": load, "results": rows}))
+        print(
+            f"{r['image_size']:>5} | {r['streams']:<8} | {r['steps_per_s']:>8.1f} | "
+            f"{1000 / r['steps_per_s']:>8.2f} | {r['cpu_ms_per_step']:>11.2f}"
+        )
+    print(
+        json.dumps(
+            {
+                "benchmark": "env_throughput",
+                "task": args.task,
+                "machine": platform.processor() or platform.machine(),
+                "cpus": os.cpu_count(),
+                "load": load,
+                "results": rows,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

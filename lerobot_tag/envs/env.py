@@ -31,7 +31,6 @@ from .tasks import (
     DEFAULT_EPISODE_LENGTH,
     FPS,
     LAYOUT_SPREAD,
-    MAX_DISTRACTORS,
     STATE_DIM,
     TABLE_TOP_Z,
     Layout,
@@ -56,7 +55,7 @@ STREAMS = tuple(naming.Stream)
 
 
 class TagClutterEnv(gym.Env):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}  # noqa: RUF012  (gymnasium convention)
 
     def __init__(
         self,
@@ -74,7 +73,13 @@ class TagClutterEnv(gym.Env):
         render_mode: str = "rgb_array",
     ):
         validate_options(
-            task, num_distractors, image_size, stream_cameras, perturbation, perturbation_strength, episode_length
+            task,
+            num_distractors,
+            image_size,
+            stream_cameras,
+            perturbation,
+            perturbation_strength,
+            episode_length,
         )
         self.family, self.lookalike = parse_task(task)
         if render_mode != "rgb_array":
@@ -184,7 +189,9 @@ class TagClutterEnv(gym.Env):
             flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         return self._renderer
 
-    def _render(self, camera: str, hidden: np.ndarray | None = None, segmentation: bool = False) -> np.ndarray:
+    def _render(
+        self, camera: str, hidden: np.ndarray | None = None, segmentation: bool = False
+    ) -> np.ndarray:
         """Render ``camera`` with the geoms in ``hidden`` made invisible (alpha 0)."""
         r = self.renderer
         saved = None

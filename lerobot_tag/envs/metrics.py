@@ -125,7 +125,8 @@ def summarize(path: str) -> dict[str, float]:
     """Mean of each metric over the episodes a ``metrics_path`` JSONL file holds (one row each)."""
     import json
 
-    rows = [json.loads(line) for line in open(path) if line.strip()]
+    with open(path) as f:
+        rows = [json.loads(line) for line in f if line.strip()]
     if not rows:
         raise ValueError(f"{path} holds no episodes; was the env run with --env.metrics_path={path}?")
     mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in METRIC_KEYS}

@@ -15,6 +15,7 @@ import numpy as np
 from .scene import FRONT_FOVY, FRONT_LOOKAT, FRONT_POS, SceneIds, lookat_xyaxes
 from .tasks import LAYOUT_SPREAD, PERTURBATIONS, SUITES, parse_perturbation  # noqa: F401  (re-exported)
 
+
 def _xyaxes_to_quat(xyaxes: np.ndarray) -> np.ndarray:
     x, y = xyaxes[:3], xyaxes[3:]
     z = np.cross(x, y)
@@ -100,7 +101,9 @@ def apply_model_perturbations(
         model.cam_pos[cam] = pos
         model.cam_quat[cam] = _xyaxes_to_quat(lookat_xyaxes(pos, FRONT_LOOKAT + look_shift))
         model.cam_fovy[cam] = FRONT_FOVY + fovy_shift
-        drawn.update(cam_dx=cam_shift[0], cam_dy=cam_shift[1], cam_dz=cam_shift[2], fovy=FRONT_FOVY + fovy_shift)
+        drawn.update(
+            cam_dx=cam_shift[0], cam_dy=cam_shift[1], cam_dz=cam_shift[2], fovy=FRONT_FOVY + fovy_shift
+        )
     if "lighting" in suites:
         model.light_diffuse[:] = np.clip(defaults.light_diffuse * light_gain * light_tint, 0, 1)
         model.light_ambient[:] = np.clip(defaults.light_ambient * light_gain * light_tint, 0, 1)
@@ -130,4 +133,3 @@ def sensor_noise(rng: np.random.Generator, shape: tuple[int, ...], strength: flo
 
 def add_noise(img: np.ndarray, noise: np.ndarray) -> np.ndarray:
     return np.clip(img.astype(np.int16) + noise, 0, 255).astype(np.uint8)
-

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 from PIL import Image, ImageDraw
 
 from .. import naming
@@ -43,7 +42,9 @@ def expert_frame(task: str, seed: int, size: int, fraction: float) -> tuple[dict
 def grid(pixels: dict, title: str, scale: int = 2) -> Image.Image:
     size = pixels["front"].shape[0] * scale
     pad, head = 4, 18
-    img = Image.new("RGB", (len(COLUMNS) * (size + pad) + pad + 44, len(CAMERAS) * (size + pad) + 2 * head), "white")
+    img = Image.new(
+        "RGB", (len(COLUMNS) * (size + pad) + pad + 44, len(CAMERAS) * (size + pad) + 2 * head), "white"
+    )
     draw = ImageDraw.Draw(img)
     draw.text((pad, 2), title, fill="black")
     for j, col in enumerate(COLUMNS):
@@ -65,7 +66,9 @@ def perturbation_strip(task: str, seed: int, size: int, scale: int = 2) -> Image
     for name in names:
         env = TagClutterEnv(task=task, num_distractors=4, image_size=size, perturbation=name)
         obs, _ = env.reset(seed=seed)
-        tiles.append(Image.fromarray(obs["pixels"]["front"]).resize((size * scale, size * scale), Image.NEAREST))
+        tiles.append(
+            Image.fromarray(obs["pixels"]["front"]).resize((size * scale, size * scale), Image.NEAREST)
+        )
         env.close()
     pad, head, side = 4, 16, size * scale
     img = Image.new("RGB", (len(names) * (side + pad) + pad, side + head + pad), "white")
@@ -88,7 +91,7 @@ def main() -> None:
         fraction = 0.5 if task.startswith("reach") else 0.45
         pixels, instruction = expert_frame(task, args.seed, args.size, fraction)
         path = out / f"tag_clutter_{task}.png"
-        grid(pixels, f"{task}: \"{instruction}\"").save(path)
+        grid(pixels, f'{task}: "{instruction}"').save(path)
         print(path)
     path = out / "tag_clutter_perturbations.png"
     perturbation_strip("pick_place", args.seed, args.size).save(path)

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from .. import naming
 from .configs import TagClutterEnvConfig
 
+logger = logging.getLogger(__name__)
 STATE_NAMES = ["x", "y", "z", "gripper_opening"]
 ACTION_NAMES = ["dx", "dy", "dz", "grip"]
 
@@ -93,10 +94,17 @@ def _open_dataset(cfg: RecordConfig, features: dict) -> LeRobotDataset:
         return ds
     if root is not None and root.exists():
         if not cfg.overwrite:
-            raise FileExistsError(f"{root} exists; pass --resume=true to append or --overwrite=true to replace it.")
+            raise FileExistsError(
+                f"{root} exists; pass --resume=true to append or --overwrite=true to replace it."
+            )
         shutil.rmtree(root)
     return LeRobotDataset.create(
-        repo_id=cfg.repo_id, fps=cfg.env.fps, features=features, root=root, robot_type="fetch", use_videos=True
+        repo_id=cfg.repo_id,
+        fps=cfg.env.fps,
+        features=features,
+        root=root,
+        robot_type="fetch",
+        use_videos=True,
     )
 
 
@@ -143,9 +151,12 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
         env.close()
         ds.finalize()
     if done < cfg.num_episodes:
-        logging.warning(
+        logger.warning(
             "Recorded %d of %d episodes: the expert failed %d times within %d seeds.",
-            done, cfg.num_episodes, failures, max_attempts,
+            done,
+            cfg.num_episodes,
+            failures,
+            max_attempts,
         )
     if cfg.push_to_hub:
         ds.push_to_hub(private=cfg.private)

@@ -3,10 +3,10 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import numpy as np
+import pytest
 
-from lerobot_tag.envs.env import TagClutterEnv  # noqa: E402
+from lerobot_tag.envs.env import TagClutterEnv
 
 
 @pytest.fixture

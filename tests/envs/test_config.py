@@ -44,7 +44,7 @@ def test_make_env_vector_obs_matches_features():
         tasks = list(vec.call("task_description"))
         assert all(t.startswith("pick up the ") for t in tasks)
         assert list(vec.call("_max_episode_steps")) == [100, 100]
-        obs, reward, term, trunc, info = vec.step(np.zeros((2, 4), dtype=np.float32))
+        *_, info = vec.step(np.zeros((2, 4), dtype=np.float32))
         for key in ("is_success", "wrong_object", "near_miss", "process_score"):
             assert key in info
     finally:

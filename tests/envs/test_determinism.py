@@ -13,7 +13,7 @@ def _trace(env, seed, steps=6):
     frames = [obs["pixels"]["front"], obs["pixels"]["wrist"]]
     states = [obs["agent_pos"]]
     for a in seeded_actions(seed, steps):
-        obs, reward, *_ = env.step(a)
+        obs, *_ = env.step(a)
         frames += [obs["pixels"]["front"], obs["pixels"]["wrist"]]
         states.append(obs["agent_pos"])
     return env.task_description, np.stack(frames), np.stack(states)

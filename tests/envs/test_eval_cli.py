@@ -37,7 +37,7 @@ def test_lerobot_eval_cli(tmp_path):
         f"--output_dir={out}",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads((out / "eval_info.json").read_text())
     overall = info["overall"]

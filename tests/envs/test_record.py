@@ -61,9 +61,17 @@ def test_bad_record_config_names_the_fix(tmp_path):
 
 
 def test_record_only_the_streams_asked_for(tmp_path):
-    env = TagClutterEnvConfig(task="reach", num_distractors=1, image_size=32, erased=True, stream_cameras=["front"])
-    cfg = RecordConfig(env=env, root=str(tmp_path / "ds"), repo_id="local/t", num_episodes=1, counterfactual=False)
+    env = TagClutterEnvConfig(
+        task="reach", num_distractors=1, image_size=32, erased=True, stream_cameras=["front"]
+    )
+    cfg = RecordConfig(
+        env=env, root=str(tmp_path / "ds"), repo_id="local/t", num_episodes=1, counterfactual=False
+    )
     record(cfg)
     ds = LeRobotDataset("local/t", root=tmp_path / "ds")
     images = sorted(k for k in ds.meta.features if k.startswith("observation.images."))
-    assert images == ["observation.images.front", "observation.images.front_erased", "observation.images.wrist"]
+    assert images == [
+        "observation.images.front",
+        "observation.images.front_erased",
+        "observation.images.wrist",
+    ]
