@@ -60,6 +60,7 @@ class BenchConfig:
     dilation_kernel: int = 5
     inpaint_radius: int = 3
     minimax_weights: str = ""
+    max_boxes: int = 0  # full pipeline: track at most this many boxes (0: all)
     verify: bool = True  # full pipeline: run the VLM verifier (else every attempt is accepted)
     device: str = "auto"
     json_out: str | None = None
@@ -163,6 +164,7 @@ def bench_pipeline(cfg: BenchConfig, samples) -> dict | None:
                             device=cfg.device, streams="erased", dilation_kernel=cfg.dilation_kernel)
     scfg.models.vlm, scfg.models.detector, scfg.models.tracker = m.vlm, m.detector, m.tracker
     scfg.inpaint.radius, scfg.verify.enabled = cfg.inpaint_radius, cfg.verify
+    scfg.detection.max_boxes = cfg.max_boxes
     synth = build_synthesizer(scfg, InstructionCache(None))
     per_ep = []
     for ep, cam, task, frames, erased, mask in samples:

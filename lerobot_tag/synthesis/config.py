@@ -50,6 +50,9 @@ class DetectionConfig:
     background_max_area_fraction: float = MAX_AREA_FRACTION
     # Frame whose boxes prompt the tracker (tracked forward and, when > 0, backward).
     prompt_frame: int = 0
+    # Track at most this many boxes, the highest-scoring ones (0: all of them, as in the paper).
+    # Tracking cost grows with the number of objects; area rejection still uses every box.
+    max_boxes: int = 0
 
 
 @dataclass

@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import masks as mask_ops
-from .components import Detector, Inpainter, TargetParser, Tracker, Verifier
+from .components import Detections, Detector, Inpainter, TargetParser, Tracker, Verifier
 from .detect import INITIAL_THRESHOLD, MAX_AREA_FRACTION, THRESHOLD_STEP, box_area_fraction, threshold_schedule
 from .parse import InstructionCache, second_half_indices, with_robot
 from .report import AttemptRecord, EpisodeReport, StreamRecord, Verdict
@@ -32,6 +32,7 @@ class PipelineSettings:
     dilation_kernel: int = 5
     prompt_frame: int = 0
     parse_frames: int = 4
+    max_boxes: int = 0  # keep only the highest-scoring boxes (0: all, the paper's behaviour)
 
     def schedule(self) -> list[float]:
         return threshold_schedule(self.initial_threshold, self.threshold_step, self.max_attempts)
@@ -108,6 +109,9 @@ class CounterfactualSynthesizer:
             if att.box_area_fraction > max_area:
                 att.outcome = "area_rejected"
                 continue
+            if self.settings.max_boxes and len(det) > self.settings.max_boxes:
+                top = np.argsort(-det.scores, kind="stable")[: self.settings.max_boxes]
+                det = Detections(det.boxes[top], det.scores[top], [det.labels[i] for i in top])
             raw = self._timed("track", t, self.tracker.track, frames, det.boxes, prompt_frame)
             masks = mask_ops.dilate(raw, self.settings.dilation_kernel)
             att.mask_area_fraction = round(mask_ops.area_fraction(masks), 6)

@@ -80,6 +80,7 @@ def settings_from(cfg: SynthesizeConfig) -> PipelineSettings:
         initial_threshold=d.initial_threshold, threshold_step=d.threshold_step, max_attempts=cfg.max_attempts,
         max_area_fraction=d.max_area_fraction, background_max_area_fraction=d.background_max_area_fraction,
         dilation_kernel=cfg.dilation_kernel, prompt_frame=d.prompt_frame, parse_frames=cfg.parse.num_frames,
+        max_boxes=d.max_boxes,
     )
 
 

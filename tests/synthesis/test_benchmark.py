@@ -38,7 +38,7 @@ def test_tiny_random_models_are_flagged_meaningless(tiny_dirs, tmp_path, capsys)
     bench = load_bench()
     out = tmp_path / "bench.json"
     cfg = draccus.parse(bench.BenchConfig, args=[
-        "--toy=true", "--max_episodes=1", "--toy_frames=3", "--backends=telea", "--verify=false",
+        "--toy=true", "--max_episodes=1", "--toy_frames=3", "--backends=telea", "--verify=false", "--max_boxes=2",
         f"--models.vlm={tiny_dirs['vlm']}", f"--models.detector={tiny_dirs['detector']}",
         f"--models.tracker={tiny_dirs['tracker']}", "--device=cpu", f"--json_out={out}"])
     bench.main(cfg)

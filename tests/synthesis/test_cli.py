@@ -29,7 +29,7 @@ def test_cli_killed_and_resumed_writes_a_valid_dataset(tiny_dirs, toy_source, tm
     args = [
         "--dataset.repo_id=local/toy_source", f"--dataset.root={toy_source}", f"--output.root={out}",
         "--output.repo_id=local/toy_tag_cli", "--cameras=front", "--verify.enabled=false",
-        "--parse.max_new_tokens=6",
+        "--parse.max_new_tokens=6", "--detection.max_boxes=2",
         f"--models.vlm={tiny_dirs['vlm']}", f"--models.detector={tiny_dirs['detector']}",
         f"--models.tracker={tiny_dirs['tracker']}", "--device=cpu",
     ]

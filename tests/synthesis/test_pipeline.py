@@ -152,3 +152,26 @@ def test_stage_fps_is_reported(scripted):
     fps = synth.stage_fps()
     assert {"parse", "detect", "track", "inpaint", "verify"} <= set(fps) and all(v > 0 for v in fps.values())
     assert isinstance(np.float64(fps["inpaint"]), float)
+
+
+def test_max_boxes_tracks_the_best_boxes_but_area_uses_all(scripted):
+    class Scored:
+        def detect(self, image, phrases, threshold):
+            from lerobot_tag.synthesis.components import Detections
+
+            boxes = np.array([[0, 0, 4, 4], [20, 20, 28, 28], [40, 30, 44, 34]], np.float32)
+            return Detections(boxes, np.array([0.5, 0.9, 0.6], np.float32), ["a", "b", "c"])
+
+    seen = []
+
+    class Spy(scripted.Tracker):
+        def track(self, frames, boxes, prompt_frame=0):
+            seen.append(np.asarray(boxes).tolist())
+            return super().track(frames, boxes, prompt_frame)
+
+    synth = make(scripted, Scored(), max_boxes=2)
+    synth.tracker = Spy()
+    res = synth.erase("front", frames(), "x")
+    assert res.record.attempts[0].num_boxes == 3
+    assert res.record.attempts[0].box_area_fraction == round((16 + 64 + 16) / (H * W), 6)
+    assert seen == [[[20, 20, 28, 28], [40, 30, 44, 34]]]

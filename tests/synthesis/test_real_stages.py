@@ -73,7 +73,7 @@ def test_real_components_drop_an_episode_that_never_verifies(tiny_dirs, vlm, vid
     synth = CounterfactualSynthesizer(
         parser=VLMTargetParser(vlm), detector=GroundingDinoDetector(tiny_dirs["detector"]),
         tracker=Sam2VideoTracker(tiny_dirs["tracker"]), inpainter=make_inpainter("telea"),
-        verifier=VLMVerifier(vlm, num_frames=2), settings=PipelineSettings(max_area_fraction=1.0),
+        verifier=VLMVerifier(vlm, num_frames=2), settings=PipelineSettings(max_area_fraction=1.0, max_boxes=2),
     )
     synth.parser.describe_target = lambda instruction, frames: "red block"  # a phrase the tiny vocab knows
     synth.verifier.vlm.ask = lambda images, prompt, max_new_tokens=None: "target_visible: yes, scene_damaged: no"
