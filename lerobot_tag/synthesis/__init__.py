@@ -11,6 +11,13 @@ from .config import SynthesizeConfig
 from .pipeline import CounterfactualSynthesizer, PipelineSettings
 
 __all__ = [
-    "CounterfactualSynthesizer", "Detections", "Detector", "Inpainter", "PipelineSettings", "SynthesizeConfig",
-    "TargetParser", "Tracker", "Verifier",
+    "CounterfactualSynthesizer",
+    "Detections",
+    "Detector",
+    "Inpainter",
+    "PipelineSettings",
+    "SynthesizeConfig",
+    "TargetParser",
+    "Tracker",
+    "Verifier",
 ]

@@ -9,7 +9,6 @@ Shards (``--num_shards=N --shard_index=i``, each with its own ``--output.root``)
 ``lerobot-edit-dataset --operation.type merge``. See docs/synthesis.md.
 """
 
-
 import json
 import logging
 
@@ -23,7 +22,11 @@ from .runner import run
 def synthesize(cfg: SynthesizeConfig) -> dict:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     report = run(cfg)
-    print(json.dumps({"output": cfg.output.root, **report["summary"], "stage_fps": report["stage_fps"]}, indent=2))
+    print(
+        json.dumps(
+            {"output": cfg.output.root, **report["summary"], "stage_fps": report["stage_fps"]}, indent=2
+        )
+    )
     return report
 
 

@@ -101,25 +101,34 @@ class SynthesizeConfig:
         if not self.dataset.repo_id:
             problems.append("--dataset.repo_id is required (any name works for a local --dataset.root).")
         if not self.output.root:
-            problems.append("--output.root is required: the directory of the new dataset (must not exist yet).")
+            problems.append(
+                "--output.root is required: the directory of the new dataset (must not exist yet)."
+            )
         if self.mode not in MODES:
             problems.append(f"--mode={self.mode!r}: choose one of {list(MODES)}.")
         bad = [s for s in self.stream_list if s not in STREAMS]
         if bad or not self.stream_list:
             problems.append(f"--streams={self.streams!r}: a comma-separated subset of {list(STREAMS)}.")
         if self.num_shards < 1 or not 0 <= self.shard_index < self.num_shards:
-            problems.append(f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards}).")
+            problems.append(
+                f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards})."
+            )
         if self.max_attempts < 1:
             problems.append("--max_attempts must be >= 1.")
         if self.dilation_kernel < 1:
             problems.append("--dilation_kernel must be >= 1 (1 disables dilation).")
-        if not 0 < self.detection.max_area_fraction <= 1 or not 0 < self.detection.background_max_area_fraction <= 1:
+        if (
+            not 0 < self.detection.max_area_fraction <= 1
+            or not 0 < self.detection.background_max_area_fraction <= 1
+        ):
             problems.append("--detection.*max_area_fraction must lie in (0, 1].")
         if self.dataset.root and self.output.root:
             src, dst = Path(self.dataset.root).resolve(), Path(self.output.root).resolve()
             if dst == src or src in dst.parents or dst in src.parents:
-                problems.append(f"--output.root={dst} overlaps the input dataset {src}; the input is never "
-                                "written to, pick a directory outside it.")
+                problems.append(
+                    f"--output.root={dst} overlaps the input dataset {src}; the input is never "
+                    "written to, pick a directory outside it."
+                )
         if problems:
             raise ValueError("Invalid synthesis config:\n  " + "\n  ".join(problems))
 
@@ -133,7 +142,11 @@ class SynthesizeConfig:
 
     @property
     def work_dir(self) -> Path:
-        return Path(self.output.work_dir) if self.output.work_dir else Path(f"{self.output.root.rstrip('/')}.work")
+        return (
+            Path(self.output.work_dir)
+            if self.output.work_dir
+            else Path(f"{self.output.root.rstrip('/')}.work")
+        )
 
     @property
     def output_repo_id(self) -> str:

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import DEFAULT_FEATURES
 
@@ -33,13 +32,17 @@ def resolve_cameras(requested: list[str], dataset: LeRobotDataset) -> list[str]:
     if not requested:
         chosen = naming.default_guided_cameras(cams)
         if not chosen:
-            raise ValueError(f"every camera of {dataset.repo_id} is a wrist camera; name one with --cameras=...")
+            raise ValueError(
+                f"every camera of {dataset.repo_id} is a wrist camera; name one with --cameras=..."
+            )
         return chosen
     keys = [naming.camera_key(c) for c in requested]
     unknown = [k for k in keys if k not in cams]
     if unknown:
-        raise ValueError(f"--cameras: {[naming.camera_name(k) for k in unknown]} not in the dataset; "
-                         f"its cameras are {[naming.camera_name(c) for c in cams]}.")
+        raise ValueError(
+            f"--cameras: {[naming.camera_name(k) for k in unknown]} not in the dataset; "
+            f"its cameras are {[naming.camera_name(c) for c in cams]}."
+        )
     existing = [naming.erased_key(k) for k in keys if naming.erased_key(k) in dataset.meta.features]
     if existing:
         raise ValueError(f"the dataset already has {existing}; synthesize from the dataset without them.")

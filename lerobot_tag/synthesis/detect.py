@@ -12,8 +12,9 @@ THRESHOLD_STEP = 0.05
 MAX_AREA_FRACTION = 0.15
 
 
-def threshold_schedule(initial: float = INITIAL_THRESHOLD, step: float = THRESHOLD_STEP,
-                       attempts: int = 3) -> list[float]:
+def threshold_schedule(
+    initial: float = INITIAL_THRESHOLD, step: float = THRESHOLD_STEP, attempts: int = 3
+) -> list[float]:
     """Box thresholds per attempt: ``initial`` raised by ``step`` on each retry (0.35, 0.40, 0.45)."""
     if attempts < 1:
         raise ValueError(f"max_attempts must be >= 1, got {attempts}")
@@ -73,7 +74,10 @@ class GroundingDinoDetector:
         with torch.inference_mode():
             outputs = self.model(**inputs)
         result = self.processor.post_process_grounded_object_detection(
-            outputs, inputs["input_ids"], threshold=threshold, text_threshold=self.text_threshold,
+            outputs,
+            inputs["input_ids"],
+            threshold=threshold,
+            text_threshold=self.text_threshold,
             target_sizes=[(h, w)],
         )[0]
         return Detections(

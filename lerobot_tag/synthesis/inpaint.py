@@ -19,17 +19,19 @@ import numpy as np
 
 from . import masks as mask_ops
 
+_OPENCV_FLAGS = {"telea": cv2.INPAINT_TELEA, "ns": cv2.INPAINT_NS}
+
 
 class OpenCVInpainter:
     """``cv2.inpaint`` per frame; ``method`` is ``telea`` or ``ns``."""
 
-    _FLAGS = {"telea": cv2.INPAINT_TELEA, "ns": cv2.INPAINT_NS}
-
     def __init__(self, method: str = "telea", radius: int = 3):
-        if method not in self._FLAGS:
-            raise ValueError(f"OpenCV inpainting method must be one of {sorted(self._FLAGS)}, got {method!r}")
+        if method not in _OPENCV_FLAGS:
+            raise ValueError(
+                f"OpenCV inpainting method must be one of {sorted(_OPENCV_FLAGS)}, got {method!r}"
+            )
         self.name = method
-        self.flag = self._FLAGS[method]
+        self.flag = _OPENCV_FLAGS[method]
         self.radius = radius
 
     def inpaint(self, frames: np.ndarray, masks: np.ndarray) -> np.ndarray:
@@ -63,8 +65,10 @@ MINIMAX_INSTALL_HINT = (
 
 
 def minimax_remover_available() -> bool:
-    return all(importlib.util.find_spec(m) is not None
-               for m in ("pipeline_minimax_remover", "transformer_minimax_remover"))
+    return all(
+        importlib.util.find_spec(m) is not None
+        for m in ("pipeline_minimax_remover", "transformer_minimax_remover")
+    )
 
 
 class MiniMaxRemoverInpainter:
@@ -75,13 +79,23 @@ class MiniMaxRemoverInpainter:
     and fp16.
     """
 
-    def __init__(self, weights: str, device: str = "cuda", height: int = 480, width: int = 832,
-                 steps: int = 10, iterations: int = 6, seed: int = 0):
+    def __init__(
+        self,
+        weights: str,
+        device: str = "cuda",
+        height: int = 480,
+        width: int = 832,
+        steps: int = 10,
+        iterations: int = 6,
+        seed: int = 0,
+    ):
         if not minimax_remover_available():
             raise ImportError(MINIMAX_INSTALL_HINT)
         if not weights:
-            raise ValueError("--inpaint.minimax_weights is required for the minimax_remover backend. "
-                             + MINIMAX_INSTALL_HINT)
+            raise ValueError(
+                "--inpaint.minimax_weights is required for the minimax_remover backend. "
+                + MINIMAX_INSTALL_HINT
+            )
         import torch
         from diffusers.models import AutoencoderKLWan
         from diffusers.schedulers import UniPCMultistepScheduler
@@ -90,7 +104,9 @@ class MiniMaxRemoverInpainter:
         transformer_mod = importlib.import_module("transformer_minimax_remover")
         dtype = torch.float16 if device.startswith("cuda") else torch.float32
         vae = AutoencoderKLWan.from_pretrained(f"{weights}/vae", torch_dtype=dtype)
-        transformer = transformer_mod.Transformer3DModel.from_pretrained(f"{weights}/transformer", torch_dtype=dtype)
+        transformer = transformer_mod.Transformer3DModel.from_pretrained(
+            f"{weights}/transformer", torch_dtype=dtype
+        )
         scheduler = UniPCMultistepScheduler.from_pretrained(f"{weights}/scheduler")
         self.pipe = pipeline_mod.Minimax_Remover_Pipeline(
             vae=vae, transformer=transformer, scheduler=scheduler
@@ -103,14 +119,25 @@ class MiniMaxRemoverInpainter:
         import torch
 
         t, h, w = np.asarray(frames).shape[:3]
-        imgs = np.stack([cv2.resize(f, (self.width, self.height), interpolation=cv2.INTER_AREA) for f in frames])
-        ms = np.stack([cv2.resize(m.astype(np.uint8), (self.width, self.height),
-                                  interpolation=cv2.INTER_NEAREST) for m in masks])
+        imgs = np.stack(
+            [cv2.resize(f, (self.width, self.height), interpolation=cv2.INTER_AREA) for f in frames]
+        )
+        ms = np.stack(
+            [
+                cv2.resize(m.astype(np.uint8), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
+                for m in masks
+            ]
+        )
         images = torch.from_numpy(imgs).float() / 127.5 - 1.0
         mask_t = torch.from_numpy(ms).float()[..., None]
         result = self.pipe(
-            images=images, masks=mask_t, num_frames=t, height=self.height, width=self.width,
-            num_inference_steps=self.steps, generator=torch.Generator(device=self.device).manual_seed(self.seed),
+            images=images,
+            masks=mask_t,
+            num_frames=t,
+            height=self.height,
+            width=self.width,
+            num_inference_steps=self.steps,
+            generator=torch.Generator(device=self.device).manual_seed(self.seed),
             iterations=self.iterations,
         ).frames[0]
         out = np.stack([cv2.resize(np.asarray(f), (w, h), interpolation=cv2.INTER_AREA) for f in result])

@@ -25,11 +25,7 @@ def load_pretrained(cls, model: str, role: str, **kwargs):
         return cls.from_pretrained(str(path) if path.exists() else model, **kwargs)
     except OSError as e:
         offline = os.environ.get("HF_HUB_OFFLINE") == "1"
-        hint = (
-            "HF_HUB_OFFLINE=1 is set, so hub ids only work if already cached; "
-            if offline
-            else ""
-        )
+        hint = "HF_HUB_OFFLINE=1 is set, so hub ids only work if already cached; " if offline else ""
         raise OSError(
             f"Could not load the {role} model {model!r} with {cls.__name__}: {e}\n"
             f"Fix: {hint}download it once (huggingface-cli download {model}) or pass a local directory "

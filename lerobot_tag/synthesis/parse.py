@@ -39,7 +39,7 @@ def second_half_indices(num_frames: int, count: int) -> list[int]:
         raise ValueError("episode has no frames")
     start = num_frames // 2
     idx = np.linspace(start, num_frames - 1, num=max(1, min(count, num_frames - start)))
-    return sorted({int(round(i)) for i in idx})
+    return sorted({round(float(i)) for i in idx})
 
 
 def clean_phrase(text: str) -> str:
@@ -85,7 +85,9 @@ class InstructionCache:
             try:
                 data = json.loads(self.path.read_text())
             except json.JSONDecodeError as e:
-                raise ValueError(f"instruction cache {self.path} is not valid JSON ({e}); fix or delete it.") from e
+                raise ValueError(
+                    f"instruction cache {self.path} is not valid JSON ({e}); fix or delete it."
+                ) from e
             if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
                 raise ValueError(f"instruction cache {self.path} must be a JSON object of strings.")
             self.entries = {self.key(k): v for k, v in data.items()}
@@ -112,4 +114,6 @@ class VLMTargetParser:
         return clean_phrase(self.vlm.ask(frames, TARGET_PROMPT.format(instruction=instruction)))
 
     def list_foreground(self, frame: np.ndarray) -> list[str]:
-        return parse_object_list(self.vlm.ask([frame], FOREGROUND_PROMPT, max_new_tokens=96), self.max_objects)
+        return parse_object_list(
+            self.vlm.ask([frame], FOREGROUND_PROMPT, max_new_tokens=96), self.max_objects
+        )

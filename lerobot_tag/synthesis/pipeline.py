@@ -17,7 +17,13 @@ import numpy as np
 
 from . import masks as mask_ops
 from .components import Detections, Detector, Inpainter, TargetParser, Tracker, Verifier
-from .detect import INITIAL_THRESHOLD, MAX_AREA_FRACTION, THRESHOLD_STEP, box_area_fraction, threshold_schedule
+from .detect import (
+    INITIAL_THRESHOLD,
+    MAX_AREA_FRACTION,
+    THRESHOLD_STEP,
+    box_area_fraction,
+    threshold_schedule,
+)
 from .parse import InstructionCache, second_half_indices, with_robot
 from .report import AttemptRecord, EpisodeReport, StreamRecord, Verdict
 
@@ -56,9 +62,17 @@ class EpisodeResult:
 class CounterfactualSynthesizer:
     """Runs the stages for one episode; every stage is an injected component (see ``components``)."""
 
-    def __init__(self, parser: TargetParser, detector: Detector, tracker: Tracker, inpainter: Inpainter,
-                 verifier: Verifier, settings: PipelineSettings | None = None,
-                 cache: InstructionCache | None = None, background_inpainter: Inpainter | None = None):
+    def __init__(
+        self,
+        parser: TargetParser,
+        detector: Detector,
+        tracker: Tracker,
+        inpainter: Inpainter,
+        verifier: Verifier,
+        settings: PipelineSettings | None = None,
+        cache: InstructionCache | None = None,
+        background_inpainter: Inpainter | None = None,
+    ):
         self.parser, self.detector, self.tracker = parser, detector, tracker
         self.inpainter, self.verifier = inpainter, verifier
         self.background_inpainter = background_inpainter or inpainter
@@ -91,8 +105,16 @@ class CounterfactualSynthesizer:
             self.cache.put(instruction, description)
         return description, False
 
-    def _attempts(self, camera: str, stream: str, frames: np.ndarray, phrases: list[str], max_area: float,
-                  inpainter: Inpainter, verify: Callable[[np.ndarray], Verdict]) -> StreamResult:
+    def _attempts(
+        self,
+        camera: str,
+        stream: str,
+        frames: np.ndarray,
+        phrases: list[str],
+        max_area: float,
+        inpainter: Inpainter,
+        verify: Callable[[np.ndarray], Verdict],
+    ) -> StreamResult:
         record = StreamRecord(camera=camera, stream=stream, prompts=list(phrases))
         t, h, w = frames.shape[:3]
         prompt_frame = min(self.settings.prompt_frame, t - 1)
@@ -129,20 +151,35 @@ class CounterfactualSynthesizer:
 
     def erase(self, camera: str, frames: np.ndarray, target: str) -> StreamResult:
         return self._attempts(
-            camera, "erased", frames, [target], self.settings.max_area_fraction, self.inpainter,
+            camera,
+            "erased",
+            frames,
+            [target],
+            self.settings.max_area_fraction,
+            self.inpainter,
             lambda out: self.verifier.verify_erased(list(out), target),
         )
 
     def background(self, camera: str, frame0: np.ndarray) -> StreamResult:
         objects = with_robot(self._timed("parse", 1, self.parser.list_foreground, frame0))
         return self._attempts(
-            camera, "background", frame0[None], objects, self.settings.background_max_area_fraction,
-            self.background_inpainter, lambda out: self.verifier.verify_background(out[0], objects),
+            camera,
+            "background",
+            frame0[None],
+            objects,
+            self.settings.background_max_area_fraction,
+            self.background_inpainter,
+            lambda out: self.verifier.verify_background(out[0], objects),
         )
 
     # -- episode --------------------------------------------------------------------------------
-    def run_episode(self, episode_index: int, task: str, frames_by_camera: dict[str, np.ndarray],
-                    streams: tuple[str, ...] = ("erased", "background")) -> EpisodeResult:
+    def run_episode(
+        self,
+        episode_index: int,
+        task: str,
+        frames_by_camera: dict[str, np.ndarray],
+        streams: tuple[str, ...] = ("erased", "background"),
+    ) -> EpisodeResult:
         """Every requested stream of every camera must succeed, else the episode is dropped."""
         cams = list(frames_by_camera)
         num_frames = len(frames_by_camera[cams[0]])

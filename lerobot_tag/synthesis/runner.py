@@ -24,9 +24,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
-
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from tqdm import tqdm
 
 from lerobot_tag import naming
 
@@ -63,8 +62,9 @@ def build_synthesizer(cfg: SynthesizeConfig, cache: InstructionCache) -> Counter
     erase_inpainter = inpainter if cfg.mode == "erase" else make_inpainter(cfg.mode, **options)
     return CounterfactualSynthesizer(
         parser=VLMTargetParser(vlm, max_objects=cfg.parse.max_objects),
-        detector=GroundingDinoDetector(cfg.models.detector, device=device,
-                                       text_threshold=cfg.detection.text_threshold),
+        detector=GroundingDinoDetector(
+            cfg.models.detector, device=device, text_threshold=cfg.detection.text_threshold
+        ),
         tracker=Sam2VideoTracker(cfg.models.tracker, device=device),
         inpainter=erase_inpainter,
         background_inpainter=inpainter,
@@ -77,9 +77,14 @@ def build_synthesizer(cfg: SynthesizeConfig, cache: InstructionCache) -> Counter
 def settings_from(cfg: SynthesizeConfig) -> PipelineSettings:
     d = cfg.detection
     return PipelineSettings(
-        initial_threshold=d.initial_threshold, threshold_step=d.threshold_step, max_attempts=cfg.max_attempts,
-        max_area_fraction=d.max_area_fraction, background_max_area_fraction=d.background_max_area_fraction,
-        dilation_kernel=cfg.dilation_kernel, prompt_frame=d.prompt_frame, parse_frames=cfg.parse.num_frames,
+        initial_threshold=d.initial_threshold,
+        threshold_step=d.threshold_step,
+        max_attempts=cfg.max_attempts,
+        max_area_fraction=d.max_area_fraction,
+        background_max_area_fraction=d.background_max_area_fraction,
+        dilation_kernel=cfg.dilation_kernel,
+        prompt_frame=d.prompt_frame,
+        parse_frames=cfg.parse.num_frames,
         max_boxes=d.max_boxes,
     )
 
@@ -99,7 +104,11 @@ class WorkDir:
         if f.exists():
             old = json.loads(f.read_text())
             if old != json.loads(json.dumps(fingerprint)):
-                diff = sorted(k for k in set(old) | set(fingerprint) if old.get(k) != json.loads(json.dumps(fingerprint.get(k))))
+                diff = sorted(
+                    k
+                    for k in set(old) | set(fingerprint)
+                    if old.get(k) != json.loads(json.dumps(fingerprint.get(k)))
+                )
                 raise ValueError(
                     f"{self.path} holds a run with different settings ({diff}). Rerun with the same "
                     "settings to resume it, or choose another --output.root / --output.work_dir."
@@ -163,7 +172,9 @@ def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = N
     fingerprint = cfg.fingerprint()
     if out_root.exists():
         done = out_root / REPORT_NAME
-        if done.exists() and json.loads(done.read_text()).get("config") == json.loads(json.dumps(fingerprint)):
+        if done.exists() and json.loads(done.read_text()).get("config") == json.loads(
+            json.dumps(fingerprint)
+        ):
             log.info("%s is already complete; nothing to do.", out_root)
             return json.loads(done.read_text())
         raise FileExistsError(
@@ -175,14 +186,23 @@ def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = N
     source = dataset_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
     cameras = dataset_io.resolve_cameras(cfg.camera_list, source)
     streams = tuple(cfg.stream_list)
-    requested = cfg.dataset.episodes if cfg.dataset.episodes is not None else list(range(source.meta.total_episodes))
+    requested = (
+        cfg.dataset.episodes if cfg.dataset.episodes is not None else list(range(source.meta.total_episodes))
+    )
     bad = [e for e in requested if not 0 <= e < source.meta.total_episodes]
     if bad:
-        raise ValueError(f"--dataset.episodes {bad} out of range: the dataset has {source.meta.total_episodes}.")
+        raise ValueError(
+            f"--dataset.episodes {bad} out of range: the dataset has {source.meta.total_episodes}."
+        )
     episodes = shard_episodes(requested, cfg.num_shards, cfg.shard_index)
     pending = [e for e in episodes if not work.is_done(e)]
-    log.info("shard %d/%d: %d episodes, %d already finished", cfg.shard_index, cfg.num_shards,
-             len(episodes), len(episodes) - len(pending))
+    log.info(
+        "shard %d/%d: %d episodes, %d already finished",
+        cfg.shard_index,
+        cfg.num_shards,
+        len(episodes),
+        len(episodes) - len(pending),
+    )
 
     cache = InstructionCache(cfg.parse.cache_path or work.path / "instruction_cache.json")
     t0 = time.perf_counter()
@@ -213,8 +233,14 @@ def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = N
     return finish(cfg, out_root, run_report)
 
 
-def assemble(cfg: SynthesizeConfig, source: LeRobotDataset, cameras: list[str], streams: tuple[str, ...],
-             work: WorkDir, reports: list[dict]) -> None:
+def assemble(
+    cfg: SynthesizeConfig,
+    source: LeRobotDataset,
+    cameras: list[str],
+    streams: tuple[str, ...],
+    work: WorkDir,
+    reports: list[dict],
+) -> None:
     """Write the output dataset into a temporary sibling of ``output.root`` (renamed in ``finish``)."""
     out_root = Path(cfg.output.root)
     partial = out_root.parent / f".{out_root.name}.partial"
@@ -223,8 +249,12 @@ def assemble(cfg: SynthesizeConfig, source: LeRobotDataset, cameras: list[str], 
     out_root.parent.mkdir(parents=True, exist_ok=True)
     features = dataset_io.output_features(source, cameras, list(streams))
     dst = LeRobotDataset.create(
-        repo_id=cfg.output_repo_id, fps=source.meta.fps, features=features, root=partial,
-        robot_type=source.meta.robot_type, use_videos=len(source.meta.video_keys) > 0,
+        repo_id=cfg.output_repo_id,
+        fps=source.meta.fps,
+        features=features,
+        root=partial,
+        robot_type=source.meta.robot_type,
+        use_videos=len(source.meta.video_keys) > 0,
     )
     out_idx = 0
     for report in tqdm([r for r in reports if r["kept"]], desc="writing dataset", unit="ep"):

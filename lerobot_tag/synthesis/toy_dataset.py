@@ -19,7 +19,9 @@ COLORS = {"red": (220, 40, 40), "green": (40, 180, 60), "blue": (40, 70, 220), "
 
 def _table(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
     yy, xx = np.mgrid[0:h, 0:w]
-    base = np.stack([150 + 30 * np.sin(xx / 7.0), 120 + 25 * np.cos(yy / 5.0), 90 + 20 * np.sin((xx + yy) / 9.0)], -1)
+    base = np.stack(
+        [150 + 30 * np.sin(xx / 7.0), 120 + 25 * np.cos(yy / 5.0), 90 + 20 * np.sin((xx + yy) / 9.0)], -1
+    )
     return np.clip(base + rng.normal(0, 6, (h, w, 3)), 0, 255).astype(np.uint8)
 
 
@@ -35,25 +37,34 @@ def render_episode(num_frames: int, height: int, width: int, seed: int, target: 
     for t in range(num_frames):
         scene = table.copy()
         arm_x = int(width * (0.2 + 0.5 * t / max(1, num_frames - 1)))
-        scene[: height // 3, arm_x: arm_x + max(3, width // 16)] = (90, 90, 95)
+        scene[: height // 3, arm_x : arm_x + max(3, width // 16)] = (90, 90, 95)
         for n in names:
             if n != target:
                 y, x = spots[n]
-                scene[y: y + s, x: x + s] = COLORS[n]
+                scene[y : y + s, x : x + s] = COLORS[n]
         no_target = scene.copy()
         y, x = (start + (end - start) * t / max(1, num_frames - 1)).astype(int)
-        scene[y: y + s, x: x + s] = COLORS[target]
+        scene[y : y + s, x : x + s] = COLORS[target]
         mask = np.zeros((height, width), bool)
-        mask[y: y + s, x: x + s] = True
+        mask[y : y + s, x : x + s] = True
         frames.append(scene)
         erased.append(no_target)
         masks.append(mask)
     return np.stack(frames), np.stack(erased), np.stack(masks)
 
 
-def write_toy_dataset(root: str | Path, repo_id: str = "local/toy_tag", num_episodes: int = 3,
-                      num_frames: int = 6, height: int = 48, width: int = 64, use_videos: bool = False,
-                      with_ground_truth: bool = True, wrist: bool = False, fps: int = 10):
+def write_toy_dataset(
+    root: str | Path,
+    repo_id: str = "local/toy_tag",
+    num_episodes: int = 3,
+    num_frames: int = 6,
+    height: int = 48,
+    width: int = 64,
+    use_videos: bool = False,
+    with_ground_truth: bool = True,
+    wrist: bool = False,
+    fps: int = 10,
+):
     """Write the dataset with LeRobot's own writer; ``with_ground_truth`` adds exact ``_erased``/``_target_mask``."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

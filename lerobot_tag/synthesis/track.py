@@ -33,7 +33,9 @@ class Sam2VideoTracker:
         with torch.inference_mode():
             session = self.processor.init_video_session(video=list(frames), inference_device=self.device)
             self.processor.add_inputs_to_inference_session(
-                inference_session=session, frame_idx=prompt_frame, obj_ids=list(range(1, len(boxes) + 1)),
+                inference_session=session,
+                frame_idx=prompt_frame,
+                obj_ids=list(range(1, len(boxes) + 1)),
                 input_boxes=[[b.tolist() for b in boxes]],
             )
             directions = [False] + ([True] if prompt_frame > 0 else [])

@@ -44,7 +44,7 @@ def parse_verdict(text: str) -> Verdict:
     An answer that cannot be read fails: an unreadable audit must not let a bad episode through.
     """
     answers: dict[str, bool | None] = {}
-    match = re.search(r"\{.*?\}", text, flags=re.S)
+    match = re.search(r"\{.*?\}", text, flags=re.DOTALL)
     if match:
         try:
             data = json.loads(match.group(0))
@@ -53,25 +53,33 @@ def parse_verdict(text: str) -> Verdict:
             answers = {}
     if not answers or None in answers.values():
         for k in _FIELDS:
-            m = re.search(rf"{k}\W+(yes|no|true|false)", text, flags=re.I)
+            m = re.search(rf"{k}\W+(yes|no|true|false)", text, flags=re.IGNORECASE)
             if m:
                 answers[k] = _as_bool(m.group(1))
     if any(answers.get(k) is None for k in _FIELDS):
-        words = re.findall(r"\b(yes|no)\b", text, flags=re.I)
+        words = re.findall(r"\b(yes|no)\b", text, flags=re.IGNORECASE)
         if len(words) >= 2:
             answers = {k: _as_bool(w) for k, w in zip(_FIELDS, words[:2], strict=True)}
     visible, damaged = answers.get("target_visible"), answers.get("scene_damaged")
     if visible is None or damaged is None:
-        return Verdict(passed=False, target_visible=visible, scene_damaged=damaged, raw=text,
-                       reason="unreadable verifier answer")
+        return Verdict(
+            passed=False,
+            target_visible=visible,
+            scene_damaged=damaged,
+            raw=text,
+            reason="unreadable verifier answer",
+        )
     reasons = [r for r, bad in (("target still visible", visible), ("scene damaged", damaged)) if bad]
-    return Verdict(passed=not reasons, target_visible=visible, scene_damaged=damaged, raw=text,
-                   reason="; ".join(reasons))
+    return Verdict(
+        passed=not reasons, target_visible=visible, scene_damaged=damaged, raw=text, reason="; ".join(reasons)
+    )
 
 
 def sample_indices(num_frames: int, count: int) -> list[int]:
     """``count`` evenly spaced frames over the whole episode (the audit looks at all of it)."""
-    return sorted({int(round(i)) for i in np.linspace(0, num_frames - 1, num=max(1, min(count, num_frames)))})
+    return sorted(
+        {round(float(i)) for i in np.linspace(0, num_frames - 1, num=max(1, min(count, num_frames)))}
+    )
 
 
 class VLMVerifier:

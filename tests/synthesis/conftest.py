@@ -10,9 +10,9 @@ import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
-from lerobot_tag.synthesis import tiny_models  # noqa: E402
-from lerobot_tag.synthesis.components import Detections  # noqa: E402
-from lerobot_tag.synthesis.report import Verdict  # noqa: E402
+from lerobot_tag.synthesis import tiny_models
+from lerobot_tag.synthesis.components import Detections
+from lerobot_tag.synthesis.report import Verdict
 
 
 @pytest.fixture(scope="session")
@@ -61,8 +61,9 @@ class ThresholdDetector:
         self.calls.append((list(phrases), threshold))
         boxes = self.table.get(round(threshold, 4), self.default) or []
         b = np.asarray(boxes, np.float32).reshape(-1, 4)
-        return Detections(boxes=b, scores=np.full(len(b), threshold + 0.01, np.float32),
-                          labels=[phrases[0]] * len(b))
+        return Detections(
+            boxes=b, scores=np.full(len(b), threshold + 0.01, np.float32), labels=[phrases[0]] * len(b)
+        )
 
 
 class BoxTracker:
@@ -86,8 +87,13 @@ class ScriptedVerifier:
     def _next(self):
         self.calls += 1
         if self.calls <= self.failures:
-            return Verdict(passed=False, target_visible=True, scene_damaged=False, raw="yes no",
-                           reason="target still visible")
+            return Verdict(
+                passed=False,
+                target_visible=True,
+                scene_damaged=False,
+                raw="yes no",
+                reason="target still visible",
+            )
         return Verdict(passed=True, target_visible=False, scene_damaged=False, raw="no no")
 
     def verify_erased(self, frames, target):
@@ -102,5 +108,6 @@ def scripted():
     """The scripted components above, as a namespace (tests build them with their own settings)."""
     import types
 
-    return types.SimpleNamespace(Parser=ScriptedParser, Detector=ThresholdDetector, Tracker=BoxTracker,
-                                 Verifier=ScriptedVerifier)
+    return types.SimpleNamespace(
+        Parser=ScriptedParser, Detector=ThresholdDetector, Tracker=BoxTracker, Verifier=ScriptedVerifier
+    )

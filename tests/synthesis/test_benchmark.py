@@ -21,8 +21,9 @@ def load_bench():
 def test_backends_scored_against_exact_erased_frames(tmp_path, capsys):
     bench = load_bench()
     out = tmp_path / "bench.json"
-    cfg = draccus.parse(bench.BenchConfig, args=["--toy=true", "--max_episodes=2", "--toy_frames=3",
-                                                 f"--json_out={out}"])
+    cfg = draccus.parse(
+        bench.BenchConfig, args=["--toy=true", "--max_episodes=2", "--toy_frames=3", f"--json_out={out}"]
+    )
     bench.main(cfg)
     text = capsys.readouterr().out
     assert "| telea" in text and "Full pipeline: not run" in text
@@ -37,10 +38,22 @@ def test_backends_scored_against_exact_erased_frames(tmp_path, capsys):
 def test_tiny_random_models_are_flagged_meaningless(tiny_dirs, tmp_path, capsys):
     bench = load_bench()
     out = tmp_path / "bench.json"
-    cfg = draccus.parse(bench.BenchConfig, args=[
-        "--toy=true", "--max_episodes=1", "--toy_frames=3", "--backends=telea", "--verify=false", "--max_boxes=2",
-        f"--models.vlm={tiny_dirs['vlm']}", f"--models.detector={tiny_dirs['detector']}",
-        f"--models.tracker={tiny_dirs['tracker']}", "--device=cpu", f"--json_out={out}"])
+    cfg = draccus.parse(
+        bench.BenchConfig,
+        args=[
+            "--toy=true",
+            "--max_episodes=1",
+            "--toy_frames=3",
+            "--backends=telea",
+            "--verify=false",
+            "--max_boxes=2",
+            f"--models.vlm={tiny_dirs['vlm']}",
+            f"--models.detector={tiny_dirs['detector']}",
+            f"--models.tracker={tiny_dirs['tracker']}",
+            "--device=cpu",
+            f"--json_out={out}",
+        ],
+    )
     bench.main(cfg)
     text = capsys.readouterr().out
     assert "WARNING: random-weight tiny models" in text and "are meaningless" in text

@@ -20,18 +20,26 @@ CAM = "observation.images.front"
 
 def cli(args, env):
     exe = Path(sys.executable).with_name("lerobot-tag-synthesize")
-    return subprocess.Popen([str(exe), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    return subprocess.Popen(
+        [str(exe), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
 
 
 def test_cli_killed_and_resumed_writes_a_valid_dataset(tiny_dirs, toy_source, tmp_path):
     out, work = tmp_path / "out", tmp_path / "out.work"
     args = [
-        "--dataset.repo_id=local/toy_source", f"--dataset.root={toy_source}", f"--output.root={out}",
-        "--output.repo_id=local/toy_tag_cli", "--cameras=front", "--verify.enabled=false",
-        "--parse.max_new_tokens=6", "--detection.max_boxes=2",
-        f"--models.vlm={tiny_dirs['vlm']}", f"--models.detector={tiny_dirs['detector']}",
-        f"--models.tracker={tiny_dirs['tracker']}", "--device=cpu",
+        "--dataset.repo_id=local/toy_source",
+        f"--dataset.root={toy_source}",
+        f"--output.root={out}",
+        "--output.repo_id=local/toy_tag_cli",
+        "--cameras=front",
+        "--verify.enabled=false",
+        "--parse.max_new_tokens=6",
+        "--detection.max_boxes=2",
+        f"--models.vlm={tiny_dirs['vlm']}",
+        f"--models.detector={tiny_dirs['detector']}",
+        f"--models.tracker={tiny_dirs['tracker']}",
+        "--device=cpu",
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     before = tree_digest(toy_source)

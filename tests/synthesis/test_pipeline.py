@@ -20,9 +20,13 @@ def frames(t=4):
 
 def make(scripted, detector, verifier=None, parser=None, cache=None, backend="telea", **settings):
     return CounterfactualSynthesizer(
-        parser=parser or scripted.Parser(), detector=detector, tracker=scripted.Tracker(),
-        inpainter=make_inpainter(backend), verifier=verifier or scripted.Verifier(),
-        settings=PipelineSettings(**settings), cache=cache,
+        parser=parser or scripted.Parser(),
+        detector=detector,
+        tracker=scripted.Tracker(),
+        inpainter=make_inpainter(backend),
+        verifier=verifier or scripted.Verifier(),
+        settings=PipelineSettings(**settings),
+        cache=cache,
     )
 
 
@@ -62,16 +66,20 @@ def test_verification_failures_retry_from_detection_then_pass(scripted):
     ver = scripted.Verifier(failures=2)
     res = make(scripted, det, verifier=ver).erase("front", frames(), "red block")
     assert res.record.ok and ver.calls == 3
-    assert outcomes(res.record) == [(0.35, "verification_failed"), (0.40, "verification_failed"),
-                                    (0.45, "accepted")]
+    assert outcomes(res.record) == [
+        (0.35, "verification_failed"),
+        (0.40, "verification_failed"),
+        (0.45, "accepted"),
+    ]
     assert res.record.attempts[0].verdict["target_visible"] is True
 
 
 def test_episode_dropped_after_three_failed_attempts(scripted):
     det = scripted.Detector({}, default=SMALL)
     synth = make(scripted, det, verifier=scripted.Verifier(failures=99))
-    result = synth.run_episode(7, "pick up the red block", {"observation.images.front": frames()},
-                               streams=("erased",))
+    result = synth.run_episode(
+        7, "pick up the red block", {"observation.images.front": frames()}, streams=("erased",)
+    )
     rep = result.report
     assert not rep.kept and "all 3 attempts failed" in rep.drop_reason
     assert len(rep.streams[0].attempts) == 3 and result.erased == {} and result.masks == {}

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
@@ -29,17 +28,26 @@ def tree_digest(root: Path) -> str:
 
 
 def config(src: Path, out: Path, **kw) -> SynthesizeConfig:
-    return SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(src)),
-                            output=OutputSpec(root=str(out)), cameras="front", **kw)
+    return SynthesizeConfig(
+        dataset=DatasetSpec(repo_id="local/toy_source", root=str(src)),
+        output=OutputSpec(root=str(out)),
+        cameras="front",
+        **kw,
+    )
 
 
 class Counting(CounterfactualSynthesizer):
     """Scripted stages; records which episodes it ran and can fail on one (a simulated kill)."""
 
     def __init__(self, scripted, interrupt_at=None, verifier_failures=0, drop=()):
-        super().__init__(parser=scripted.Parser(), detector=scripted.Detector({}, default=SMALL),
-                         tracker=scripted.Tracker(), inpainter=make_inpainter("telea"),
-                         verifier=scripted.Verifier(verifier_failures), settings=PipelineSettings())
+        super().__init__(
+            parser=scripted.Parser(),
+            detector=scripted.Detector({}, default=SMALL),
+            tracker=scripted.Tracker(),
+            inpainter=make_inpainter("telea"),
+            verifier=scripted.Verifier(verifier_failures),
+            settings=PipelineSettings(),
+        )
         self.ran, self.interrupt_at, self.drop = [], interrupt_at, set(drop)
 
     def run_episode(self, episode_index, task, frames, streams=("erased", "background")):
@@ -157,9 +165,14 @@ def test_bad_input_errors_name_the_fix(scripted, toy_source, tmp_path):
     with pytest.raises(ValueError, match="shard_index"):
         config(toy_source, tmp_path / "o", num_shards=2, shard_index=2)
     with pytest.raises(ValueError, match="not in the dataset"):
-        run(SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
-                             output=OutputSpec(root=str(tmp_path / "o1")), cameras="top"),
-            synthesizer=Counting(scripted))
+        run(
+            SynthesizeConfig(
+                dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
+                output=OutputSpec(root=str(tmp_path / "o1")),
+                cameras="top",
+            ),
+            synthesizer=Counting(scripted),
+        )
     with pytest.raises(FileNotFoundError, match="not a LeRobotDataset"):
         (tmp_path / "not_a_dataset").mkdir()
         run(config(tmp_path / "not_a_dataset", tmp_path / "o2"), synthesizer=Counting(scripted))
@@ -172,11 +185,19 @@ def test_video_dataset_in_video_streams_out_masks_as_images(scripted, tmp_path):
     from lerobot_tag.synthesis.toy_dataset import write_toy_dataset
 
     src = tmp_path / "video_src"
-    write_toy_dataset(src, repo_id="local/toy_video", num_episodes=2, num_frames=4, use_videos=True,
-                      with_ground_truth=False, wrist=True)
+    write_toy_dataset(
+        src,
+        repo_id="local/toy_video",
+        num_episodes=2,
+        num_frames=4,
+        use_videos=True,
+        with_ground_truth=False,
+        wrist=True,
+    )
     out = tmp_path / "out"
-    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_video", root=str(src)),
-                           output=OutputSpec(root=str(out)))  # default cameras: every non-wrist one
+    cfg = SynthesizeConfig(
+        dataset=DatasetSpec(repo_id="local/toy_video", root=str(src)), output=OutputSpec(root=str(out))
+    )  # default cameras: every non-wrist one
     report = run(cfg, synthesizer=Counting(scripted))
     assert report["cameras"] == [CAM]
     ds = LeRobotDataset("local/toy_video_tag", root=out)
