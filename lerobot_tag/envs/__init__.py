@@ -13,6 +13,6 @@ ENTRY_POINT = "lerobot_tag.envs.env:TagClutterEnv"
 
 for _task in TASKS:
     if gym_id(_task) not in registry:
-        register(id=gym_id(_task), entry_point=ENTRY_POINT, kwargs={"task": _task})
+        register(id=gym_id(_task), entry_point=ENTRY_POINT, kwargs={"task": _task}, disable_env_checker=True)
 
 __all__ = ["GYM_NAMESPACE", "INSTRUCTION_WORDS", "TASKS", "TagClutterEnvConfig", "gym_id"]

@@ -30,6 +30,7 @@ from .tasks import (
     CAMERAS,
     DEFAULT_EPISODE_LENGTH,
     FPS,
+    LAYOUT_SHIFT,
     LAYOUT_SPREAD,
     STATE_DIM,
     TABLE_TOP_Z,
@@ -262,20 +263,19 @@ class TagClutterEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._episode_seed = int(self.np_random.integers(2**31 - 1))
-        layout_rng, perturb_rng, noise_rng, start_rng = (
-            np.random.default_rng([self._episode_seed, k]) for k in range(4)
+        # One generator per concern, so that turning a perturbation on changes nothing else.
+        layout_rng, perturb_rng, noise_rng, start_rng, shift_rng = (
+            np.random.default_rng([self._episode_seed, k]) for k in range(5)
         )
         self._noise_rng = noise_rng
-        spread = LAYOUT_SPREAD if "layout" in self.suites else 1.0
-        self.layout = sample_layout(layout_rng, self.family, self.num_distractors, self.lookalike, spread)
+        spread, offset = 1.0, (0.0, 0.0)
         if "layout" in self.suites:
-            # Wider yaw range too, drawn from the layout generator after the layout itself.
-            self.layout = Layout(
-                self.layout.objects,
-                self.layout.positions,
-                layout_rng.uniform(-np.pi / 2, np.pi / 2, size=len(self.layout.objects)) * 0.6,
-                self.layout.zone,
-            )
+            s = min(self.perturbation_strength, 1.0)
+            spread = 1.0 - (1.0 - LAYOUT_SPREAD) * s
+            offset = tuple(shift_rng.uniform(-1, 1, size=2) * np.array(LAYOUT_SHIFT) * s)
+        self.layout = sample_layout(
+            layout_rng, self.family, self.num_distractors, self.lookalike, spread, offset
+        )
         self.task_description = instruction(self.family, self.layout.target)
         apply_model_perturbations(
             self.model, self.ids, self.defaults, self.suites, self.perturbation_strength, perturb_rng
@@ -320,9 +320,11 @@ class TagClutterEnv(gym.Env):
         reward = self._metrics.score - before
         obs = self._obs()
         info = self._info()
-        if terminated or self._steps >= self.episode_length:
+        # The env truncates itself too, so gym.make without max_episode_steps still ends episodes.
+        truncated = not terminated and self._steps >= self.episode_length
+        if terminated or truncated:
             self._log_episode(info)
-        return obs, float(reward), bool(terminated), False, info
+        return obs, float(reward), bool(terminated), truncated, info
 
     def _state(self) -> StepState:
         return StepState(

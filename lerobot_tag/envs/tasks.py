@@ -20,7 +20,8 @@ ACTION_DIM = 4  # dx, dy, dz, grip
 # Perturbation suites (applied in perturbations.py; named here so configs need no mujoco import).
 SUITES = ("camera", "lighting", "texture", "noise", "layout")
 PERTURBATIONS = ("none", *SUITES, "all")
-LAYOUT_SPREAD = 0.9  # the layout suite packs objects this much tighter
+LAYOUT_SPREAD = 0.9  # the layout suite packs objects this much tighter ...
+LAYOUT_SHIFT = (0.04, 0.05)  # ... and shifts the sampling region by up to this much (m)
 
 # Distinct colours for the plain tasks (RGB in [0, 1]).
 COLORS: dict[str, tuple[float, float, float]] = {
@@ -182,10 +183,12 @@ def sample_objects(rng: np.random.Generator, n_distractors: int, lookalike: bool
     return (target, *pool[:n_distractors])
 
 
-def _sample_points(rng: np.random.Generator, n: int, min_sep: float, tries: int = 2000) -> np.ndarray:
+def _sample_points(
+    rng: np.random.Generator, n: int, min_sep: float, offset: np.ndarray, tries: int = 2000
+) -> np.ndarray:
     pts: list[np.ndarray] = []
     for _ in range(tries):
-        p = np.array([rng.uniform(*SAMPLE_X), rng.uniform(*SAMPLE_Y)])
+        p = np.array([rng.uniform(*SAMPLE_X), rng.uniform(*SAMPLE_Y)]) + offset
         if all(np.linalg.norm(p - q) >= min_sep for q in pts):
             pts.append(p)
             if len(pts) == n:
@@ -194,16 +197,23 @@ def _sample_points(rng: np.random.Generator, n: int, min_sep: float, tries: int 
 
 
 def sample_layout(
-    rng: np.random.Generator, family: str, n_distractors: int, lookalike: bool, spread: float = 1.0
+    rng: np.random.Generator,
+    family: str,
+    n_distractors: int,
+    lookalike: bool,
+    spread: float = 1.0,
+    offset: tuple[float, float] = (0.0, 0.0),
 ) -> Layout:
-    """Sample objects, their xy and yaw, and (for pick_place) the place zone.
+    """Sample objects, their xy and yaw (all yaws, a cube repeats every 90 degrees), and (for
+    pick_place) the place zone.
 
-    ``spread`` scales the minimum separation (the layout perturbation packs objects tighter).
+    The layout perturbation packs objects tighter (``spread`` < 1 scales the minimum separation)
+    and shifts the sampling region by ``offset`` (at most ``LAYOUT_SHIFT``, still on the table).
     """
     objects = sample_objects(rng, n_distractors, lookalike)
     n_points = len(objects) + (1 if family == "pick_place" else 0)
     sep = MIN_SEPARATION * spread
-    pts = _sample_points(rng, n_points, sep)
-    yaws = rng.uniform(-np.pi / 4, np.pi / 4, size=len(objects))
+    pts = _sample_points(rng, n_points, sep, np.asarray(offset, dtype=float))
+    yaws = rng.uniform(-np.pi / 4, np.pi / 4, size=len(objects))  # a cube repeats every 90 degrees
     zone = pts[-1] if family == "pick_place" else None
     return Layout(objects=objects, positions=pts[: len(objects)], yaws=yaws, zone=zone)

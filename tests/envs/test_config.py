@@ -92,3 +92,13 @@ def test_policy_tiny_vocabulary_covers_instruction_words():
     from lerobot_tag.policies.tag_pi0.tokenizer import TINY_VOCABULARY
 
     assert set(INSTRUCTION_WORDS) <= set(TINY_VOCABULARY)
+
+
+def test_plain_gym_make_truncates_at_episode_length():
+    env = gym.make(gym_id("reach"), episode_length=3, image_size=32)
+    try:
+        env.reset(seed=0)
+        flags = [env.step(np.zeros(4, dtype=np.float32))[3] for _ in range(3)]
+        assert flags == [False, False, True]
+    finally:
+        env.close()
