@@ -96,6 +96,27 @@ class WorkDir:
         self.path = path
         self.episodes = path / "episodes"
 
+    def lock(self) -> None:
+        """Exclusive for the life of this process (the OS releases it when the process dies, even on
+        SIGKILL), so two runs never write the same work dir and a killed run never blocks a rerun."""
+        import fcntl
+
+        self.path.mkdir(parents=True, exist_ok=True)
+        self._lock_file = open(self.path / "lock", "w")  # noqa: SIM115  (held until exit)
+        try:
+            fcntl.flock(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as e:
+            self._lock_file.close()
+            raise RuntimeError(
+                f"another lerobot-tag-synthesize run is using {self.path}; wait for it, or give this run its "
+                "own --output.root (each shard needs its own)."
+            ) from e
+
+    def unlock(self) -> None:
+        if getattr(self, "_lock_file", None) is not None:
+            self._lock_file.close()
+            self._lock_file = None
+
     def check_or_write_fingerprint(self, fingerprint: dict) -> None:
         self.episodes.mkdir(parents=True, exist_ok=True)
         for stale in self.episodes.glob(".*"):  # temporary files of writes a kill interrupted
@@ -181,6 +202,16 @@ def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = N
             f"--output.root={out_root} already exists and is not a finished run of these settings. "
             "Choose a new directory or delete it."
         )
+    work.lock()
+    try:
+        return _run_locked(cfg, work, fingerprint, out_root, synthesizer)
+    finally:
+        work.unlock()
+
+
+def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
+    if out_root.exists():  # another run finished it while this one waited to start
+        raise FileExistsError(f"--output.root={out_root} was written by another run meanwhile.")
     work.check_or_write_fingerprint(fingerprint)
 
     source = dataset_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)

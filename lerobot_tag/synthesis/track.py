@@ -31,7 +31,11 @@ class Sam2VideoTracker:
         if not 0 <= prompt_frame < t:
             raise ValueError(f"prompt_frame {prompt_frame} is outside the episode's {t} frames")
         with torch.inference_mode():
-            session = self.processor.init_video_session(video=list(frames), inference_device=self.device)
+            # Processed frames stay in host memory (a long episode at 1024 px would fill a GPU);
+            # each frame moves to the device when the model reaches it.
+            session = self.processor.init_video_session(
+                video=list(frames), inference_device=self.device, video_storage_device="cpu"
+            )
             self.processor.add_inputs_to_inference_session(
                 inference_session=session,
                 frame_idx=prompt_frame,

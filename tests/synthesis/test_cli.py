@@ -65,6 +65,9 @@ def test_cli_killed_and_resumed_writes_a_valid_dataset(tiny_dirs, toy_source, tm
 
     report = json.loads((out / "synthesis_report.json").read_text())
     assert [r["episode_index"] for r in report["episodes"]] == [0, 1, 2]
+    # episodes 0 and 2 share an instruction: the cache written before the kill served episode 2
+    assert report["episodes"][2]["description_from_cache"] is True
+    assert (work / "instruction_cache.json").exists()
     kept = report["summary"]["kept"]
     ds = LeRobotDataset("local/toy_tag_cli", root=out)
     assert ds.meta.total_episodes == kept

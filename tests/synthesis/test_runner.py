@@ -214,3 +214,17 @@ def test_every_episode_dropped_still_writes_a_report(scripted, toy_source, tmp_p
     report = run(config(toy_source, out), synthesizer=Counting(scripted, drop={0, 1, 2}))
     assert report["summary"]["kept"] == 0 and report["summary"]["dropped"] == 3
     assert json.loads((out / REPORT_NAME).read_text())["summary"]["dropped"] == 3
+
+
+def test_two_runs_never_share_a_work_dir(scripted, toy_source, tmp_path):
+    from lerobot_tag.synthesis.runner import WorkDir
+
+    cfg = config(toy_source, tmp_path / "out")
+    holder = WorkDir(cfg.work_dir)
+    holder.lock()
+    try:
+        with pytest.raises(RuntimeError, match="another lerobot-tag-synthesize run"):
+            run(cfg, synthesizer=Counting(scripted))
+    finally:
+        holder.unlock()
+    run(cfg, synthesizer=Counting(scripted))  # free again
