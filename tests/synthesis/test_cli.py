@@ -20,6 +20,7 @@ CAM = "observation.images.front"
 
 def cli(args, env):
     exe = Path(sys.executable).with_name("lerobot-tag-synthesize")
+    assert exe.exists(), "console script missing: install the package (pip install -e .)"
     return subprocess.Popen(
         [str(exe), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
