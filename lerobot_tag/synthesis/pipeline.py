@@ -138,7 +138,11 @@ class CounterfactualSynthesizer:
             masks = mask_ops.dilate(raw, self.settings.dilation_kernel)
             att.mask_area_fraction = round(mask_ops.area_fraction(masks), 6)
             out = self._timed("inpaint", t, inpainter.inpaint, frames, masks)
-            verdict = self._timed("verify", 1, verify, out)
+            verdict = (
+                self._timed("verify", 1, verify, out)
+                if getattr(self.verifier, "enabled", True)
+                else verify(out)
+            )
             att.verdict = asdict(verdict)
             if verdict.passed:
                 att.outcome = "accepted"

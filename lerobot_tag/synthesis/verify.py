@@ -99,6 +99,8 @@ class VLMVerifier:
 class AcceptAllVerifier:
     """``--verify.enabled=false``: every result passes (recorded as unverified in the report)."""
 
+    enabled = False  # the pipeline leaves it out of the per-stage throughput
+
     def verify_erased(self, frames, target) -> Verdict:
         return Verdict(passed=True, reason="verification disabled")
 
