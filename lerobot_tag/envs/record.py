@@ -11,6 +11,7 @@ noise. Failed expert episodes are dropped (and their seeds skipped) unless ``--k
 """
 
 import logging
+import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -183,6 +184,7 @@ def record_cli(cfg: RecordConfig) -> None:
 
 
 def main() -> None:
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints a banner per video at its default level
     logging.basicConfig(level=logging.INFO)
     record_cli()
 
