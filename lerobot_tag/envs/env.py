@@ -20,6 +20,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from lerobot.envs.utils import NEW_ROLLOUT_OPTION
 
 from .. import naming
 from .metrics import EpisodeMetrics, StepState
@@ -127,6 +128,7 @@ class TagClutterEnv(gym.Env):
         self._metrics = EpisodeMetrics(self.family)
         self._steps = 0
         self._episode_seed = 0
+        self._rollout_start = False
 
     # ------------------------------------------------------------------ simulation
     def _set_qpos(self, joint: str, value: float) -> None:
@@ -262,6 +264,8 @@ class TagClutterEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        # lerobot-eval marks the reset that starts a rollout; vector autoresets carry no options.
+        self._rollout_start = bool((options or {}).get(NEW_ROLLOUT_OPTION))
         self._episode_seed = int(self.np_random.integers(2**31 - 1))
         # One generator per concern, so that turning a perturbation on changes nothing else.
         layout_rng, perturb_rng, noise_rng, start_rng, shift_rng = (
@@ -350,6 +354,7 @@ class TagClutterEnv(gym.Env):
             "episode_seed": self._episode_seed,
             "instruction": self.task_description,
             "steps": self._steps,
+            "rollout_start": self._rollout_start,
             **{k: (bool(v) if isinstance(v, bool) else float(v)) for k, v in info.items()},
         }
         path = Path(self.metrics_path)

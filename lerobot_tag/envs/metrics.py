@@ -122,11 +122,19 @@ METRIC_KEYS = ("is_success", "wrong_object", "near_miss", "process_score")
 
 
 def summarize(path: str) -> dict[str, float]:
-    """Mean of each metric over the episodes a ``metrics_path`` JSONL file holds (one row each)."""
+    """Mean of each metric over the episodes a ``metrics_path`` JSONL file holds (one row each).
+
+    lerobot-eval keeps stepping a finished sub-env of a batch (gymnasium autoresets it) until the
+    whole batch is done; the episodes it then finishes would bias the means towards short ones.
+    When the file holds rows of episodes that lerobot-eval started (``rollout_start``), only
+    those count.
+    """
     import json
 
     with open(path) as f:
         rows = [json.loads(line) for line in f if line.strip()]
+    if any(r.get("rollout_start") for r in rows):
+        rows = [r for r in rows if r.get("rollout_start")]
     if not rows:
         raise ValueError(f"{path} holds no episodes; was the env run with --env.metrics_path={path}?")
     mean = {k: float(np.mean([float(r[k]) for r in rows])) for k in METRIC_KEYS}

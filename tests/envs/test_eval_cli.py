@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_tag.envs.metrics import summarize
+
 
 @pytest.mark.slow
 def test_lerobot_eval_cli(tmp_path):
@@ -46,3 +48,6 @@ def test_lerobot_eval_cli(tmp_path):
     rows = [json.loads(line) for line in metrics.read_text().splitlines()]
     assert len(rows) >= 2
     assert {"is_success", "wrong_object", "near_miss", "process_score"} <= set(rows[0])
+    summary = summarize(str(metrics))  # only the episodes lerobot-eval started and counted
+    assert summary["n_episodes"] == 2
+    assert abs(summary["avg_process_score"] - overall["avg_sum_reward"]) < 1e-6
