@@ -156,6 +156,8 @@ class SynthesizeConfig:
         """Everything that changes results; a resumed run must match the run it continues."""
         d = asdict(self)
         d["output"] = {"root": str(Path(self.output.root).resolve())}
+        if self.dataset.root:
+            d["dataset"]["root"] = str(Path(self.dataset.root).resolve())
         d["parse"].pop("cache_path", None)
         d.pop("device", None)
         return d
