@@ -48,8 +48,11 @@ class DetectionConfig:
     # The background variant boxes every movable object and the robot arm; the paper applies the same
     # 15% rule, which a large arm in a close-up camera may exceed. Raise this for such cameras.
     background_max_area_fraction: float = MAX_AREA_FRACTION
-    # Frame whose boxes prompt the tracker (tracked forward and, when > 0, backward).
+    # Frame whose boxes prompt the tracker (tracked forward and, when > 0, backward). -1: detect on
+    # ``prompt_candidates`` evenly spread frames and prompt on the one with the most confident box
+    # (for targets hidden or out of view at the start).
     prompt_frame: int = 0
+    prompt_candidates: int = 4
     # Track at most this many boxes, the highest-scoring ones (0: all of them, as in the paper).
     # Tracking cost grows with the number of objects; area rejection still uses every box.
     max_boxes: int = 0
@@ -112,6 +115,10 @@ class SynthesizeConfig:
         if self.num_shards < 1 or not 0 <= self.shard_index < self.num_shards:
             problems.append(
                 f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards})."
+            )
+        if self.detection.prompt_frame < -1 or self.detection.prompt_candidates < 1:
+            problems.append(
+                "--detection.prompt_frame must be >= 0, or -1 (auto) with --detection.prompt_candidates >= 1."
             )
         if self.max_attempts < 1:
             problems.append("--max_attempts must be >= 1.")

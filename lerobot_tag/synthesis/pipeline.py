@@ -26,6 +26,7 @@ from .detect import (
 )
 from .parse import InstructionCache, second_half_indices, with_robot
 from .report import AttemptRecord, EpisodeReport, StreamRecord, Verdict
+from .verify import sample_indices
 
 
 @dataclass
@@ -36,7 +37,8 @@ class PipelineSettings:
     max_area_fraction: float = MAX_AREA_FRACTION
     background_max_area_fraction: float = MAX_AREA_FRACTION
     dilation_kernel: int = 5
-    prompt_frame: int = 0
+    prompt_frame: int = 0  # -1: detect on ``prompt_candidates`` spread frames, prompt on the best one
+    prompt_candidates: int = 4
     parse_frames: int = 4
     max_boxes: int = 0  # keep only the highest-scoring boxes (0: all, the paper's behaviour)
 
@@ -117,11 +119,13 @@ class CounterfactualSynthesizer:
     ) -> StreamResult:
         record = StreamRecord(camera=camera, stream=stream, prompts=list(phrases))
         t, h, w = frames.shape[:3]
-        prompt_frame = min(self.settings.prompt_frame, t - 1)
+        fixed = self.settings.prompt_frame
+        candidates = sample_indices(t, self.settings.prompt_candidates) if fixed < 0 else [min(fixed, t - 1)]
         for i, threshold in enumerate(self.settings.schedule()):
             att = AttemptRecord(attempt=i + 1, threshold=threshold, prompt=" . ".join(phrases))
             record.attempts.append(att)
-            det = self._timed("detect", 1, self.detector.detect, frames[prompt_frame], phrases, threshold)
+            prompt_frame, det = self._detect_best(frames, candidates, phrases, threshold)
+            att.prompt_frame = prompt_frame
             att.num_boxes = len(det)
             att.box_area_fraction = round(box_area_fraction(det.boxes, h, w), 6)
             if len(det) == 0:
@@ -152,6 +156,17 @@ class CounterfactualSynthesizer:
         last = record.attempts[-1].outcome if record.attempts else "no attempts"
         record.failure = f"all {len(record.attempts)} attempts failed (last: {last})"
         return StreamResult(record)
+
+    def _detect_best(self, frames, candidates, phrases, threshold):
+        """Detections on each candidate frame; the frame whose best box scores highest prompts the
+        tracker (ties: the earliest). One candidate is the paper's single prompt frame."""
+        best_frame, best, best_score = candidates[0], None, -1.0
+        for f in candidates:
+            det = self._timed("detect", 1, self.detector.detect, frames[f], phrases, threshold)
+            score = float(det.scores.max()) if len(det) else -1.0
+            if best is None or score > best_score:
+                best_frame, best, best_score = f, det, score
+        return best_frame, best
 
     def erase(self, camera: str, frames: np.ndarray, target: str) -> StreamResult:
         return self._attempts(

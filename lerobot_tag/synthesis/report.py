@@ -46,6 +46,7 @@ class AttemptRecord:
     attempt: int
     threshold: float
     prompt: str
+    prompt_frame: int = 0  # the frame whose boxes prompted the tracker
     num_boxes: int = 0
     box_area_fraction: float = 0.0
     mask_area_fraction: float | None = None

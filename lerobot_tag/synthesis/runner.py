@@ -84,6 +84,7 @@ def settings_from(cfg: SynthesizeConfig) -> PipelineSettings:
         background_max_area_fraction=d.background_max_area_fraction,
         dilation_kernel=cfg.dilation_kernel,
         prompt_frame=d.prompt_frame,
+        prompt_candidates=d.prompt_candidates,
         parse_frames=cfg.parse.num_frames,
         max_boxes=d.max_boxes,
     )

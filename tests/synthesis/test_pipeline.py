@@ -183,3 +183,33 @@ def test_max_boxes_tracks_the_best_boxes_but_area_uses_all(scripted):
     assert res.record.attempts[0].num_boxes == 3
     assert res.record.attempts[0].box_area_fraction == round((16 + 64 + 16) / (H * W), 6)
     assert seen == [[[20, 20, 28, 28], [40, 30, 44, 34]]]
+
+
+def test_auto_prompt_frame_picks_the_most_confident_detection(scripted):
+    from lerobot_tag.synthesis.components import Detections
+
+    src = frames(7)
+    for i, f in enumerate(src):
+        f[0, 0, 0] = i  # tag each frame so the detector knows which one it sees
+
+    class SeesTargetLate:
+        def detect(self, image, phrases, threshold):
+            i = int(image[0, 0, 0])
+            score = {4: 0.6, 6: 0.8}.get(i)  # hidden until frame 4, clearest at frame 6
+            if score is None:
+                return Detections()
+            return Detections(np.array(SMALL, np.float32), np.array([score], np.float32), ["x"])
+
+    seen = []
+
+    class Spy(scripted.Tracker):
+        def track(self, frames, boxes, prompt_frame=0):
+            seen.append(prompt_frame)
+            return super().track(frames, boxes, prompt_frame)
+
+    synth = make(scripted, SeesTargetLate(), prompt_frame=-1, prompt_candidates=4)  # frames 0, 2, 4, 6
+    synth.tracker = Spy()
+    res = synth.erase("front", src, "x")
+    assert res.record.ok and seen == [6] and res.record.attempts[0].prompt_frame == 6
+    # the paper's fixed frame 0 finds nothing here
+    assert not make(scripted, SeesTargetLate()).erase("front", src, "x").record.ok
