@@ -3,7 +3,10 @@
 set -euo pipefail
 export MUJOCO_GL=egl HF_HUB_OFFLINE=1
 ROOT=data/reach
-lerobot-tag-record --env.task=reach --env.image_size=64 --num_episodes=400 --root=$ROOT --repo_id=local/reach
+# Only the stream training reads (the front camera's erased frames): every stored video is decoded
+# for every training sample. Evaluation renders the background itself (--env.background=true).
+lerobot-tag-record --env.task=reach --env.image_size=64 --num_episodes=400 --root=$ROOT --repo_id=local/reach \
+  --counterfactual=false --env.erased=true --env.stream_cameras='[front]'
 for PROB in 0.1 0.0; do   # tag_pi0 calibration, and plain pi0 training as the baseline
   lerobot-train --policy.type=tag_pi0 --policy.model_size=tiny --policy.device=cpu \
     --policy.counterfactual_prob=$PROB --policy.chunk_size=10 --policy.n_action_steps=5 \
@@ -13,7 +16,7 @@ for PROB in 0.1 0.0; do   # tag_pi0 calibration, and plain pi0 training as the b
 done
 for W in 1.0 1.25 1.5; do
   lerobot-eval --policy.path=outputs/train/reach_p0.1/checkpoints/last/pretrained_model \
-    --env.type=tag_clutter --env.task=reach --env.image_size=64 --env.background=true \
+    --env.type=tag_clutter --env.task=reach --env.image_size=64 --env.background=true --env.stream_cameras='[front]' \
     --policy.guidance_scale=$W --eval.n_episodes=100 --eval.batch_size=50 --seed=1000 \
     --output_dir=outputs/eval/reach_w$W
 done

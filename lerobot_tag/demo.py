@@ -67,8 +67,10 @@ def main(argv: list[str] | None = None) -> None:
         if not (data / "meta" / "info.json").is_file():
             shutil.rmtree(data, ignore_errors=True)
             run(
-                [str(BIN / "lerobot-tag-record"), *env_opts,
-                 f"--num_episodes={args.episodes}", f"--root={data}", "--repo_id=local/tag_demo"],
+                # Only the stream training reads: every stored video is decoded for every sample.
+                [str(BIN / "lerobot-tag-record"), *env_opts, "--counterfactual=false", "--env.erased=true",
+                 "--env.stream_cameras=[front]", f"--num_episodes={args.episodes}", f"--root={data}",
+                 "--repo_id=local/tag_demo"],
                 out / "logs/record.log",
             )
         shutil.rmtree(out / "train", ignore_errors=True)
@@ -93,7 +95,7 @@ def main(argv: list[str] | None = None) -> None:
             run(
                 [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
                  f"--policy.guidance_scale={scale}", f"--policy.uncond_mode={args.uncond_mode}",
-                 "--env.type=tag_clutter", *env_opts, "--env.background=true", f"--env.metrics_path={metrics}",
+                 "--env.type=tag_clutter", *env_opts, "--env.background=true", "--env.stream_cameras=[front]", f"--env.metrics_path={metrics}",
                  f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={args.eval_episodes}",
                  f"--seed={args.seed}", f"--output_dir={eval_dir}"],
                 out / f"logs/eval_w{scale:g}.log",
@@ -107,6 +109,9 @@ def main(argv: list[str] | None = None) -> None:
     for r in rows:
         print(f"{r['guidance_scale']:>6g} {r['pc_is_success']:>10.1f} {r['pc_wrong_object']:>12.1f} "
               f"{r['pc_near_miss']:>12.1f} {r['avg_process_score']:>8.2f} {r['n_episodes']:>9d}")
+    if args.checkpoint is None:
+        print(f"(trained here for {args.steps} steps only; the tiny model needs ~7000 steps at batch 32 "
+              "to ground the instruction: pass --checkpoint to evaluate a trained one)")
     if rows and rows[0]["video"]:
         print(f"rollout video: {rows[0]['video']}")
     (out / "demo_results.json").write_text(json.dumps(rows, indent=2))
