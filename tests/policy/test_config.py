@@ -54,3 +54,16 @@ def test_pi0_config_converts_with_every_field():
     assert tag.type == "tag_pi0" and tag.model_size == "full"
     for name in ("chunk_size", "n_action_steps", "num_inference_steps", "paligemma_variant", "tokenizer_max_length"):
         assert getattr(tag, name) == getattr(pi0, name)
+
+
+def test_streams_are_not_policy_inputs_so_env_streams_may_differ_from_the_dataset():
+    from lerobot.policies.utils import validate_visual_features_consistency
+
+    from .helpers import features
+
+    cfg = make_config()
+    cfg.validate_features()
+    assert set(cfg.input_features) == {FRONT, WRIST, "observation.state"}
+    # trained on a dataset with `_erased`, evaluated in an env that renders `_background`:
+    env_features = {k: v for k, v in features().items() if not k.endswith("_erased")}
+    validate_visual_features_consistency(cfg, env_features)

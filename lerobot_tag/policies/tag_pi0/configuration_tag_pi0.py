@@ -119,6 +119,13 @@ class TAGPI0Config(PI0Config):
         return naming.resolve_guided_cameras(self.guided_cameras, self.image_features)
 
     def validate_features(self) -> None:
+        """Drop counterfactual streams from the inputs, then check the guided cameras.
+
+        The streams reach the swap step and the uncond branch straight from the batch; listed as
+        inputs they would make LeRobot's visual-feature check fail whenever the eval env provides
+        other streams than the training dataset had (e.g. ``_background`` vs ``_erased``).
+        """
+        self.input_features = {k: v for k, v in self.input_features.items() if not naming.is_counterfactual_key(k)}
         super().validate_features()
         if self.image_features:
             guided = self.guided_camera_keys  # raises a clear error on an unknown camera
