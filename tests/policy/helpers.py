@@ -10,7 +10,6 @@ from lerobot_tag import naming
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
 from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
-from lerobot_tag.policies.tag_pi0.reference import two_pass_tag
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
 RES = 64
@@ -74,11 +73,6 @@ def expected_uncond_front(batch: dict, mode: str) -> torch.Tensor:
         "gray_mask": lambda: torch.where(mask, torch.full_like(front, 0.5), front),
         "black_mask": lambda: torch.where(mask, torch.zeros_like(front), front),
     }[mode]()
-
-
-def two_pass_reference(policy, cond_batch: dict, uncond_batch: dict, w: float, noise: torch.Tensor):
-    """The naive TAG: two prefixes and two expert calls per step, with LeRobot's own PI0Pytorch."""
-    return two_pass_tag(policy, cond_batch, uncond_batch, w, noise)
 
 
 def noise_for(policy, batch_size: int, seed: int = 1) -> torch.Tensor:

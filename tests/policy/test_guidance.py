@@ -19,8 +19,9 @@ from .helpers import (
     noise_for,
     preprocess,
     raw_observation,
-    two_pass_reference,
 )
+
+from lerobot_tag.policies.tag_pi0.reference import two_pass_tag as two_pass_reference
 
 MODES = ["background", "black", "erase", "gray_mask", "black_mask"]
 
