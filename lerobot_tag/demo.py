@@ -14,29 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 from .envs.metrics import summarize
-
-BIN = Path(sys.executable).parent
-
-
-def run(cmd: list[str], log: Path) -> None:
-    """Run a CLI with its output in ``log``; on failure show the log's tail."""
-    print(f"$ {' '.join(cmd)}", flush=True)
-    log.parent.mkdir(parents=True, exist_ok=True)
-    t0 = time.time()
-    with open(log, "w") as f:
-        result = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, env=os.environ)
-    print(f"  done in {time.time() - t0:.0f} s (log: {log})", flush=True)
-    if result.returncode != 0:
-        print(log.read_text()[-4000:], file=sys.stderr)
-        raise SystemExit(f"command failed ({result.returncode}): {cmd[0]}")
+from .experiment.commands import BIN
+from .experiment.commands import run_cli as run
 
 
 def main(argv: list[str] | None = None) -> None:

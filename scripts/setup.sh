@@ -44,7 +44,7 @@ fi
 if ! .venv/bin/python -c 'import lerobot, mujoco, pytest' 2>/dev/null; then
     echo "installing dependencies (lerobot[pi,dataset] pulls torch, about 3 GB; a few minutes)"
 fi
-if ! .venv/bin/python -m pip install --quiet -e ".[test]" > .venv/pip-install.log 2>&1; then
+if ! .venv/bin/python -m pip install --quiet -e ".[test,experiment]" > .venv/pip-install.log 2>&1; then
     cat .venv/pip-install.log
     echo "error: installing the package failed (log above, also in .venv/pip-install.log)" >&2
     exit 1

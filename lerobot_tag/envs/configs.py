@@ -36,7 +36,7 @@ class TagClutterEnvConfig(EnvConfig):
 
     task: str | None = "reach"
     fps: int = FPS
-    episode_length: int | None = None  # None: 50 steps for reach, 100 for pick_place
+    episode_length: int | None = None  # None: 60 steps for reach, 150 for pick_place
     num_distractors: int = 3
     image_size: int = 96
     erased: bool = False

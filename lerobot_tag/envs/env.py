@@ -44,7 +44,7 @@ from .tasks import (
 )
 
 N_SUBSTEPS = 20  # 20 x 2 ms = one 40 ms control step
-ACTION_SCALE = 0.03  # m per step at |action| = 1
+ACTION_SCALE = 0.015  # m per step at |action| = 1 (0.375 m/s at 25 fps)
 FINGER_MAX = 0.05  # per-finger travel (m)
 WORKSPACE_LOW = np.array([1.0, 0.35, TABLE_TOP_Z + 0.015])
 WORKSPACE_HIGH = np.array([1.62, 1.15, 0.75])

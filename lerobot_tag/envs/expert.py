@@ -24,7 +24,7 @@ def _toward(goal: np.ndarray, pos: np.ndarray, gain: float = 1.0) -> np.ndarray:
 
 
 class ScriptedExpert:
-    def __init__(self, env: TagClutterEnv, noise_std: float = 0.15, seed: int = 0):
+    def __init__(self, env: TagClutterEnv, noise_std: float = 0.3, seed: int = 0):
         self.env = env
         self.noise_std = noise_std
         self.rng = np.random.default_rng(seed)
@@ -122,7 +122,7 @@ class ScriptedExpert:
 
 
 def run_expert_episode(
-    env: TagClutterEnv, seed: int, noise_std: float = 0.15, on_step=None
+    env: TagClutterEnv, seed: int, noise_std: float = 0.3, on_step=None
 ) -> dict[str, float | bool | int]:
     """Roll out the expert once; ``on_step(obs, clean_action, info)`` sees each recorded step.
     Returns the final info plus the episode length."""

@@ -36,7 +36,7 @@ class RecordConfig:
     repo_id: str | None = None  # default: local/tag_clutter_<task>
     num_episodes: int = 50
     seed: int = 0
-    noise_std: float = 0.15  # DART noise on the executed xyz action (action units)
+    noise_std: float = 0.3  # DART noise on the executed xyz action (action units)
     # Record every counterfactual stream (erased, background, target mask) of --env.stream_cameras.
     # False: record what the --env.erased / --env.background / --env.target_mask flags say.
     counterfactual: bool = True

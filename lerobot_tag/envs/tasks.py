@@ -14,7 +14,7 @@ TASKS = ("reach", "pick_place", "reach_lookalike", "pick_place_lookalike")
 MAX_DISTRACTORS = 6
 CAMERAS = ("front", "wrist")
 FPS = 25
-DEFAULT_EPISODE_LENGTH = {"reach": 50, "pick_place": 100}
+DEFAULT_EPISODE_LENGTH = {"reach": 60, "pick_place": 150}
 STATE_DIM = 4  # grip point xyz, finger opening
 ACTION_DIM = 4  # dx, dy, dz, grip
 # Perturbation suites (applied in perturbations.py; named here so configs need no mujoco import).

@@ -43,7 +43,7 @@ def test_make_env_vector_obs_matches_features():
         assert naming.target_mask_key("observation.images.wrist") in batch
         tasks = list(vec.call("task_description"))
         assert all(t.startswith("pick up the ") for t in tasks)
-        assert list(vec.call("_max_episode_steps")) == [100, 100]
+        assert list(vec.call("_max_episode_steps")) == [150, 150]
         *_, info = vec.step(np.zeros((2, 4), dtype=np.float32))
         for key in ("is_success", "wrong_object", "near_miss", "process_score"):
             assert key in info
@@ -55,7 +55,7 @@ def test_default_is_plain_and_fast():
     cfg = TagClutterEnvConfig()
     assert cfg.image_size == 96
     assert [k for k in cfg.features if k.startswith("pixels/")] == ["pixels/front", "pixels/wrist"]
-    assert cfg.gym_kwargs["max_episode_steps"] == 50
+    assert cfg.gym_kwargs["max_episode_steps"] == 60
 
 
 @pytest.mark.parametrize(

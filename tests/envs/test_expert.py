@@ -24,12 +24,14 @@ def test_dart_noise_is_seeded_and_records_clean_actions(make_tag_env):
     env = make_tag_env(task="pick_place", image_size=32)
     env.reset(seed=0)
     a, b = ScriptedExpert(env, seed=7), ScriptedExpert(env, seed=7)
-    clean_a, noisy_a = a.act()
-    clean_b, noisy_b = b.act()
-    np.testing.assert_array_equal(noisy_a, noisy_b)
-    np.testing.assert_array_equal(clean_a, clean_b)
-    assert not np.array_equal(clean_a, noisy_a)
-    assert clean_a[3] == noisy_a[3]  # the gripper command is never perturbed
+    # Same state each call: the clean action repeats, the noise does not (clipping may hide some draws).
+    pairs_a = [a.act() for _ in range(5)]
+    pairs_b = [b.act() for _ in range(5)]
+    for (clean_a, noisy_a), (clean_b, noisy_b) in zip(pairs_a, pairs_b, strict=True):
+        np.testing.assert_array_equal(noisy_a, noisy_b)
+        np.testing.assert_array_equal(clean_a, clean_b)
+        assert clean_a[3] == noisy_a[3]  # the gripper command is never perturbed
+    assert any(not np.array_equal(clean, noisy) for clean, noisy in pairs_a)
     quiet = ScriptedExpert(env, noise_std=0.0, seed=7)
     clean_q, noisy_q = quiet.act()
     np.testing.assert_array_equal(clean_q, noisy_q)

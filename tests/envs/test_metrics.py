@@ -8,7 +8,7 @@ from lerobot_tag.envs.env import ACTION_SCALE
 from lerobot_tag.envs.metrics import summarize
 
 
-def _drive_to(env, xyz, grip=1.0, max_steps=60):
+def _drive_to(env, xyz, grip=1.0, max_steps=150):
     info, terminated = {}, False
     for _ in range(max_steps):
         delta = np.clip((np.asarray(xyz) - env.grip_pos()) / ACTION_SCALE, -1, 1)
@@ -39,7 +39,7 @@ def test_closing_beside_the_target_is_near_miss(make_tag_env):
     h = env.object_half_sizes()[0]
     side = [t[0] + h + 0.02, t[1], 0.5]
     _drive_to(env, side)
-    _drive_to(env, [side[0], side[1], t[2]])
+    _drive_to(env, [side[0], side[1], t[2] + 0.005])  # fingertips just off the table, so they close freely
     info = {}
     for _ in range(8):
         _, _, _, _, info = env.step(np.array([0, 0, 0, -1.0], dtype=np.float32))

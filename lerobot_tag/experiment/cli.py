@@ -1,0 +1,169 @@
+"""``lerobot-tag-experiment``: record -> train (seeds x counterfactual_prob) -> evaluate cells -> report.
+
+Every step is a project or LeRobot CLI (``lerobot-tag-record``, ``lerobot-train``, ``lerobot-eval``);
+each is skipped when its output exists and training resumes from its last checkpoint, so the
+experiment can run across several sessions. Checkpoints and logs go to ``output_dir`` (not
+committed); one small JSON per evaluation cell goes to ``results_dir`` (committed), from which
+``docs/results.md`` and its plots are generated.
+
+    lerobot-tag-experiment --stages='[train]' --seeds='[1]' --counterfactual_probs='[0.1]'
+    lerobot-tag-experiment --stages='[eval,report]' --eval.suite_settings='[d6,camera]'
+"""
+
+
+import logging
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from lerobot.configs import parser
+
+from . import commands
+from .plan import EvalPlan, TrainRun, parse_setting
+
+STAGES = ("record", "train", "eval", "report")
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainSpec:
+    steps: int = 7000
+    batch_size: int = 32
+    save_freq: int = 1000
+    chunk_size: int = 10
+    n_action_steps: int = 5
+    lr: float = 3e-4
+    warmup_steps: int = 200
+    num_workers: int = 1
+
+
+@dataclass
+class ExperimentConfig:
+    output_dir: str = "outputs/experiment"
+    results_dir: str = "experiments/tag_clutter/results"
+    stages: list[str] = field(default_factory=lambda: list(STAGES))
+    # Training data: scripted-expert demonstrations of this setting.
+    train_setting: str = "nominal"
+    image_size: int = 64
+    num_episodes: int = 1000
+    noise_std: float = 0.3
+    record_seed: int = 0
+    seeds: list[int] = field(default_factory=lambda: [1, 2, 3])
+    counterfactual_probs: list[float] = field(default_factory=lambda: [0.1, 0.0])
+    train: TrainSpec = field(default_factory=TrainSpec)
+    eval: EvalPlan = field(default_factory=EvalPlan)
+    eval_episodes: int = 100
+    eval_batch_size: int = 50
+    # Held out: recording uses seeds record_seed .. record_seed + ~1.5 * num_episodes.
+    eval_seed: int = 100_000
+    docs_path: str = "docs/results.md"
+    images_dir: str = "docs/images"
+
+    def __post_init__(self):
+        bad = [s for s in self.stages if s not in STAGES]
+        if bad:
+            raise ValueError(f"Unknown stages {bad}; use some of {list(STAGES)}.")
+        if self.eval_seed < self.record_seed + 2 * self.num_episodes:
+            raise ValueError(
+                f"eval_seed={self.eval_seed} overlaps the recording seeds (from {self.record_seed}); "
+                f"use --eval_seed >= {self.record_seed + 2 * self.num_episodes} so evaluation is held out."
+            )
+        if self.eval_episodes < 1 or self.eval_batch_size < 1:
+            raise ValueError("eval_episodes and eval_batch_size must be at least 1.")
+        for p in self.counterfactual_probs:
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f"counterfactual_prob {p} is not in [0, 1].")
+        parse_setting(self.train_setting)
+        self.eval.cells(TrainRun(0.1, 0))  # validates settings and modes before anything runs
+
+    @property
+    def runs(self) -> list[TrainRun]:
+        return [TrainRun(p, s) for p in self.counterfactual_probs for s in self.seeds]
+
+    @property
+    def dataset_root(self) -> Path:
+        return Path(self.output_dir) / "data" / self.train_setting
+
+    @property
+    def repo_id(self) -> str:
+        return f"local/tag_clutter_{self.train_setting.replace('+', '_')}"
+
+    def train_dir(self, run: TrainRun) -> Path:
+        return Path(self.output_dir) / "train" / run.name
+
+    def train_args(self, run: TrainRun) -> list[str]:
+        t = self.train
+        return [
+            "--policy.type=tag_pi0", "--policy.model_size=tiny", "--policy.device=cpu",
+            "--policy.push_to_hub=false", f"--policy.chunk_size={t.chunk_size}",
+            f"--policy.n_action_steps={t.n_action_steps}", f"--policy.optimizer_lr={t.lr}",
+            f"--policy.scheduler_warmup_steps={t.warmup_steps}", f"--policy.scheduler_decay_steps={t.steps}",
+            f"--policy.counterfactual_prob={run.counterfactual_prob}",
+            f"--dataset.repo_id={self.repo_id}", f"--dataset.root={self.dataset_root}",
+            f"--batch_size={t.batch_size}", f"--save_freq={t.save_freq}", "--log_freq=100",
+            f"--num_workers={t.num_workers}", f"--seed={run.seed}", "--wandb.enable=false",
+        ]
+
+
+def result_path(cfg: ExperimentConfig, run: TrainRun, setting: str, cell: str) -> Path:
+    return Path(cfg.results_dir) / run.name / setting / f"{cell}.json"
+
+
+def run_eval_stage(cfg: ExperimentConfig) -> None:
+    from tqdm import tqdm
+
+    out = Path(cfg.output_dir)
+    todo = []
+    for run in cfg.runs:
+        ckpt = commands.final_checkpoint(cfg.train_dir(run), cfg.train.steps)
+        if not (ckpt / "model.safetensors").is_file():
+            logger.warning("skipping evaluation of %s: no final checkpoint at %s yet", run.name, ckpt)
+            continue
+        todo += [(run, ckpt, s, c) for s, c in cfg.eval.cells(run)
+                 if not result_path(cfg, run, s.name, c.name).is_file()]
+    for run, ckpt, setting, cell in tqdm(todo, desc="eval cells", unit="cell"):
+        eval_dir = out / "eval" / run.name / setting.name / cell.name
+        t0 = time.time()
+        info, episodes = commands.evaluate(
+            ckpt, eval_dir, setting.env_args(cfg.image_size) + cell.env_stream_args(), cell.policy_args(),
+            cfg.eval_episodes, cfg.eval_batch_size, cfg.eval_seed, out / "logs" / "eval" / run.name / f"{setting.name}_{cell.name}.log",
+        )
+        commands.write_json_atomic(result_path(cfg, run, setting.name, cell.name), {
+            "run": run.name, "counterfactual_prob": run.counterfactual_prob, "train_seed": run.seed,
+            "train_steps": cfg.train.steps, "setting": asdict(setting),
+            "guidance_scale": cell.guidance_scale, "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
+            "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
+            "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
+            "eval_s": round(time.time() - t0, 1), "machine": platform.machine(),
+            "episodes": [{k: e[k] for k in ("episode_seed", "instruction", "steps", "is_success", "wrong_object",
+                                            "near_miss", "process_score")} for e in episodes],
+        })
+
+
+@parser.wrap()
+def experiment(cfg: ExperimentConfig) -> None:
+    out = Path(cfg.output_dir)
+    if "record" in cfg.stages:
+        setting = parse_setting(cfg.train_setting)
+        commands.record(cfg.dataset_root, cfg.repo_id, setting.env_args(cfg.image_size)[1:], cfg.num_episodes,
+                        cfg.noise_std, cfg.record_seed, out / "logs" / f"record_{cfg.train_setting}.log")
+    if "train" in cfg.stages:
+        for run in cfg.runs:
+            commands.train(cfg.train_dir(run), cfg.train.steps, cfg.train_args(run),
+                           out / "logs" / f"train_{run.name}.log")
+    if "eval" in cfg.stages:
+        run_eval_stage(cfg)
+    if "report" in cfg.stages:
+        from .report import write_report
+
+        write_report(Path(cfg.results_dir), Path(cfg.docs_path), Path(cfg.images_dir))
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    experiment()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""What the TAG experiment trains and evaluates: settings, training runs, evaluation cells.
+
+Every name here is also a path component (``results/<run>/<setting>/<cell>.json``), so a rerun
+finds finished work by name and a report can be regenerated from the committed JSON alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..envs.tasks import PERTURBATIONS, parse_task
+
+GUIDANCE_SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 8.0)
+UNCOND_MODES = ("background", "black", "erase", "gray_mask")
+# The env streams an uncond mode reads at evaluation time (black needs none).
+MODE_STREAMS = {"background": "background", "black": None, "erase": "erased", "gray_mask": "target_mask"}
+
+
+@dataclass(frozen=True)
+class Setting:
+    """An evaluation scene distribution: a task, a distractor count and a perturbation suite."""
+
+    name: str
+    task: str = "reach"
+    num_distractors: int = 3
+    perturbation: str = "none"
+
+    def env_args(self, image_size: int) -> list[str]:
+        return [
+            "--env.type=tag_clutter",
+            f"--env.task={self.task}",
+            f"--env.num_distractors={self.num_distractors}",
+            f"--env.perturbation={self.perturbation}",
+            f"--env.image_size={image_size}",
+        ]
+
+
+def parse_setting(name: str) -> Setting:
+    """``nominal`` | ``d<N>`` (N distractors) | ``lookalike`` | a perturbation suite (``camera``, ...,
+    ``all``), optionally joined with ``+``: ``lookalike+d6``, ``noise+d6``."""
+    task, n, perturbation = "reach", 3, "none"
+    for part in name.split("+"):
+        if part == "nominal":
+            continue
+        if part == "lookalike":
+            task = "reach_lookalike"
+        elif part.startswith("d") and part[1:].isdigit():
+            n = int(part[1:])
+        elif part in PERTURBATIONS and part != "none":
+            perturbation = part
+        else:
+            raise ValueError(
+                f"Unknown setting part {part!r} in {name!r}; use nominal, d<N>, lookalike or one of "
+                f"{[p for p in PERTURBATIONS if p != 'none']}, joined with '+'."
+            )
+    parse_task(task)
+    return Setting(name=name, task=task, num_distractors=n, perturbation=perturbation)
+
+
+@dataclass(frozen=True)
+class TrainRun:
+    """One training run: tag_pi0 with ``counterfactual_prob`` (0: plain pi0 training) and a seed."""
+
+    counterfactual_prob: float
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"prob{self.counterfactual_prob:g}_seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One evaluation: a guidance scale and an uncond mode (w = 1 has no uncond branch)."""
+
+    guidance_scale: float
+    uncond_mode: str
+
+    @property
+    def name(self) -> str:
+        if self.guidance_scale == 1.0:
+            return "w1"
+        return f"w{self.guidance_scale:g}_{self.uncond_mode}"
+
+    def policy_args(self) -> list[str]:
+        return [f"--policy.guidance_scale={self.guidance_scale:g}", f"--policy.uncond_mode={self.uncond_mode}"]
+
+    def env_stream_args(self, camera: str = "front") -> list[str]:
+        stream = MODE_STREAMS[self.uncond_mode] if self.guidance_scale != 1.0 else None
+        if stream is None:
+            return []
+        return [f"--env.{stream}=true", f"--env.stream_cameras=[{camera}]"]
+
+
+def grid_cells(scales: list[float], modes: list[str]) -> list[Cell]:
+    """Every (scale, mode) pair, with w = 1 once (it is plain pi0 whatever the mode)."""
+    for m in modes:
+        if m not in MODE_STREAMS:
+            raise ValueError(f"Unknown uncond mode {m!r}; use some of {list(MODE_STREAMS)}.")
+    cells = [Cell(1.0, modes[0])] if 1.0 in scales else []
+    cells += [Cell(float(w), m) for w in scales if w != 1.0 for m in modes]
+    return cells
+
+
+@dataclass
+class EvalPlan:
+    """Which cells run in which settings, for which training runs.
+
+    The full (scale x mode) grid runs in ``grid_settings``; the other settings (the per-perturbation
+    bars) run ``suite_scales`` with ``suite_mode`` only, which keeps the evaluation affordable on a CPU.
+    Runs trained with ``counterfactual_prob=0`` (the baseline) are evaluated at w = 1 only unless
+    ``guide_baseline`` is set (guidance without calibration training).
+    """
+
+    grid_settings: list[str] = field(default_factory=lambda: ["nominal"])
+    suite_settings: list[str] = field(default_factory=list)
+    guidance_scales: list[float] = field(default_factory=lambda: list(GUIDANCE_SCALES))
+    uncond_modes: list[str] = field(default_factory=lambda: list(UNCOND_MODES))
+    suite_scales: list[float] = field(default_factory=lambda: [1.0, 1.25])
+    suite_mode: str = "background"
+    guide_baseline: bool = False
+
+    def cells(self, run: TrainRun) -> list[tuple[Setting, Cell]]:
+        out: list[tuple[Setting, Cell]] = []
+        grid = grid_cells(self.guidance_scales, self.uncond_modes)
+        suite = grid_cells(self.suite_scales, [self.suite_mode])
+        for name in self.grid_settings:
+            out += [(parse_setting(name), c) for c in grid]
+        for name in self.suite_settings:
+            if name not in self.grid_settings:
+                out += [(parse_setting(name), c) for c in suite]
+        if run.counterfactual_prob == 0 and not self.guide_baseline:
+            out = [(s, c) for s, c in out if c.guidance_scale == 1.0]
+        return out

@@ -1,0 +1,349 @@
+"""``docs/results.md`` and its plots, generated from the per-cell evaluation JSON alone.
+
+Rates pool the episodes of every training seed of a cell and carry 95% Wilson intervals; the
+process score carries a normal-approximation interval. Nothing here is typed by hand: the paper
+comparison at the end is computed from the same numbers, so it says what they show.
+
+    python -m lerobot_tag.experiment.report [results_dir] [docs/results.md] [docs/images]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+RATES = ("is_success", "wrong_object", "near_miss")
+RATE_TITLES = {"is_success": "success", "wrong_object": "wrong object", "near_miss": "near miss"}
+STATIC_MODES = ("background", "black")
+REALTIME_MODES = ("erase", "gray_mask", "black_mask")
+PAPER_BEST_SCALE = 1.25
+Z95 = 1.959964
+
+
+def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial rate (sound at 0% and 100%, unlike the normal one)."""
+    if n <= 0:
+        raise ValueError("wilson() needs at least one trial")
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass
+class CellStats:
+    """One cell pooled over training seeds."""
+
+    setting: str
+    prob: float
+    scale: float
+    mode: str | None
+    n: int
+    seeds: tuple[int, ...]
+    counts: dict[str, int]
+    per_seed_success: dict[int, float]
+    process_mean: float
+    process_half: float
+
+    def rate(self, key: str) -> float:
+        return self.counts[key] / self.n
+
+    def interval(self, key: str) -> tuple[float, float]:
+        return wilson(self.counts[key], self.n)
+
+    def fmt(self, key: str) -> str:
+        lo, hi = self.interval(key)
+        return f"{100 * self.rate(key):.1f} [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+    @property
+    def label(self) -> str:
+        if self.scale == 1.0:
+            return "w = 1 (no guidance)"
+        return f"w = {self.scale:g}, {self.mode}"
+
+
+def load_cells(results_dir: Path) -> list[dict]:
+    files = sorted(results_dir.glob("*/*/*.json"))
+    if not files:
+        raise FileNotFoundError(
+            f"No evaluation results under {results_dir}; run lerobot-tag-experiment --stages='[eval]' first."
+        )
+    return [json.loads(f.read_text()) for f in files]
+
+
+def pool(cells: list[dict]) -> list[CellStats]:
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for c in cells:
+        mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
+        groups[(c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode)].append(c)
+    out = []
+    for (setting, prob, scale, mode), group in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
+        episodes = [e for c in group for e in c["episodes"]]
+        scores = [float(e["process_score"]) for e in episodes]
+        n = len(episodes)
+        mean = sum(scores) / n
+        var = sum((s - mean) ** 2 for s in scores) / max(n - 1, 1)
+        out.append(CellStats(
+            setting=setting, prob=prob, scale=scale, mode=mode, n=n,
+            seeds=tuple(sorted(c["train_seed"] for c in group)),
+            counts={k: sum(bool(e[k]) for e in episodes) for k in RATES},
+            per_seed_success={c["train_seed"]: sum(e["is_success"] for e in c["episodes"]) / len(c["episodes"])
+                              for c in group},
+            process_mean=mean, process_half=Z95 * math.sqrt(var / n),
+        ))
+    return out
+
+
+def _sort_key(key: tuple) -> tuple:
+    setting, prob, scale, mode = key
+    return (setting != "nominal", setting, -prob, scale, mode or "")
+
+
+def _row(s: CellStats, first: str) -> str:
+    rates = " | ".join(s.fmt(k) for k in RATES)
+    seeds = ", ".join(f"{100 * s.per_seed_success[k]:.0f}" for k in s.seeds)
+    return (f"| {first} | {rates} | {s.process_mean:.2f} ± {s.process_half:.2f} | {s.n} | "
+            f"{len(s.seeds)} ({seeds}) |")
+
+
+HEADER = ("| {first} | success % [95% CI] | wrong object % | near miss % | process score | episodes | "
+          "seeds (success % each) |\n|---|---|---|---|---|---|---|")
+
+
+def _training_name(prob: float) -> str:
+    return "baseline (plain pi0 training, prob 0)" if prob == 0 else f"tag_pi0 (counterfactual_prob {prob:g})"
+
+
+def grid_tables(stats: list[CellStats]) -> list[str]:
+    lines = []
+    settings = sorted({s.setting for s in stats if s.scale != 1.0 and sum(
+        t.setting == s.setting and t.scale != 1.0 for t in stats) > 2}, key=lambda n: (n != "nominal", n))
+    for setting in settings:
+        lines += [f"### Guidance sweep: `{setting}`", "", HEADER.format(first="training, guidance")]
+        for s in stats:
+            if s.setting == setting:
+                lines.append(_row(s, f"{_training_name(s.prob)}, {s.label}"))
+        lines.append("")
+    return lines
+
+
+def settings_table(stats: list[CellStats], mode: str) -> list[str]:
+    """One row per setting: baseline, tag_pi0 unguided, tag_pi0 at each guided scale of ``mode``."""
+    columns: list[tuple[float, float, str | None]] = []
+    for s in stats:
+        key = (s.prob, s.scale, s.mode)
+        if (s.scale == 1.0 or s.mode == mode) and key not in columns:
+            columns.append(key)
+    columns.sort(key=lambda k: (-k[0] if k[0] == 0 else 1, k[1]))
+    by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
+    settings = sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
+    titles = [("baseline" if p == 0 else f"tag p={p:g}") + (", w=1" if w == 1 else f", w={w:g} {m}")
+              for p, w, m in columns]
+    lines = ["| setting | " + " | ".join(titles) + " |", "|---" * (len(columns) + 1) + "|"]
+    for name in settings:
+        cells = []
+        for p, w, m in columns:
+            s = by.get((name, p, w, m))
+            cells.append("—" if s is None else f"{s.fmt('is_success')} / {100 * s.rate('wrong_object'):.0f}")
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _best(stats: list[CellStats], setting: str, prob: float, modes) -> CellStats | None:
+    cand = [s for s in stats if s.setting == setting and s.prob == prob and s.mode in modes]
+    return max(cand, key=lambda s: s.rate("is_success"), default=None)
+
+
+def comparison(stats: list[CellStats]) -> list[str]:
+    """The paper's three claims, checked against these numbers (wording follows the numbers)."""
+    lines = []
+    tag_probs = sorted({s.prob for s in stats if s.prob > 0})
+    for setting in sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n)):
+        for prob in tag_probs:
+            cells = [s for s in stats if s.setting == setting and s.prob == prob]
+            unguided = next((s for s in cells if s.scale == 1.0), None)
+            guided = [s for s in cells if s.scale != 1.0]
+            if unguided is None or not guided:
+                continue
+            lines.append(f"**`{setting}`, tag_pi0 p={prob:g}** (unguided success "
+                         f"{100 * unguided.rate('is_success'):.1f}%):")
+            for mode in sorted({s.mode for s in guided}):
+                curve = sorted([unguided] + [s for s in guided if s.mode == mode], key=lambda s: s.scale)
+                if len(curve) < 3:
+                    continue
+                peak = max(curve, key=lambda s: s.rate("is_success"))
+                big = curve[-1]
+                lo, hi = peak.interval("is_success")
+                overlap = unguided.interval("is_success")[1] >= lo
+                lines.append(
+                    f"- {mode}: success peaks at w = {peak.scale:g} ({100 * peak.rate('is_success'):.1f}%, CI "
+                    f"{100 * lo:.0f}-{100 * hi:.0f}; paper: about {PAPER_BEST_SCALE}); "
+                    f"{'within' if overlap else 'outside'} the unguided CI; at w = {big.scale:g} it is "
+                    f"{100 * big.rate('is_success'):.1f}% "
+                    f"({'falls off' if big.rate('is_success') < peak.rate('is_success') else 'does not fall off'})."
+                )
+            static = _best(stats, setting, prob, STATIC_MODES)
+            realtime = _best(stats, setting, prob, REALTIME_MODES)
+            if static and realtime:
+                verdict = "beat" if static.rate("is_success") > realtime.rate("is_success") else "do not beat"
+                lines.append(
+                    f"- Static uncond images {verdict} real-time ones: best static {static.label} "
+                    f"{100 * static.rate('is_success'):.1f}% vs best real-time {realtime.label} "
+                    f"{100 * realtime.rate('is_success'):.1f}% (paper: static better)."
+                )
+            base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
+            best = max(cells, key=lambda s: s.rate("is_success"))
+            if base is not None:
+                d = best.rate("wrong_object") - base.rate("wrong_object")
+                lines.append(
+                    f"- Wrong-object executions: baseline {100 * base.rate('wrong_object'):.1f}%, best tag_pi0 cell "
+                    f"({best.label}) {100 * best.rate('wrong_object'):.1f}% ({'-' if d < 0 else '+'}"
+                    f"{abs(100 * d):.1f} points; paper: TAG reduces them)."
+                )
+            lines.append("")
+    return lines or ["Not enough cells yet to compare (each needs an unguided and several guided cells).", ""]
+
+
+def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = [n for n in sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
+                if sum(s.setting == n and s.scale != 1.0 for s in stats) > 2]
+    if not settings:
+        return False
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.5 * len(settings), 4), squeeze=False)
+    for ax, setting in zip(axes[0], settings, strict=True):
+        for prob in sorted({s.prob for s in stats if s.prob > 0}):
+            cells = [s for s in stats if s.setting == setting and s.prob == prob]
+            unguided = next((s for s in cells if s.scale == 1.0), None)
+            for mode in sorted({s.mode for s in cells if s.mode}):
+                curve = sorted(([unguided] if unguided else []) + [s for s in cells if s.mode == mode],
+                               key=lambda s: s.scale)
+                x = [s.scale for s in curve]
+                y = [100 * s.rate("is_success") for s in curve]
+                err = [[100 * (s.rate("is_success") - s.interval("is_success")[0]) for s in curve],
+                       [100 * (s.interval("is_success")[1] - s.rate("is_success")) for s in curve]]
+                ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=f"{mode} (p={prob:g})")
+        base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
+        if base is not None:
+            ax.axhline(100 * base.rate("is_success"), color="gray", ls="--", label="baseline (prob 0, w=1)")
+        ax.set_xscale("log")
+        ticks = sorted({s.scale for s in stats if s.setting == setting})
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.minorticks_off()
+        ax.set_xlabel("guidance scale w")
+        ax.set_ylabel("success % (95% Wilson CI)")
+        ax.set_title(setting)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
+    series = sorted({(s.prob, s.scale, s.mode) for s in stats if s.scale == 1.0 or s.mode == mode},
+                    key=lambda k: (k[0] != 0, k[1]))
+    if len(settings) < 2 or not series:
+        return False
+    by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
+    fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(settings) * len(series) / 2), 4))
+    width = 0.8 / len(series)
+    for i, (p, w, m) in enumerate(series):
+        xs, ys, lo, hi = [], [], [], []
+        for j, name in enumerate(settings):
+            s = by.get((name, p, w, m))
+            if s is None:
+                continue
+            r, (a, b) = s.rate("is_success"), s.interval("is_success")
+            xs.append(j + (i - (len(series) - 1) / 2) * width)
+            ys.append(100 * r)
+            lo.append(100 * (r - a))
+            hi.append(100 * (b - r))
+        label = ("baseline" if p == 0 else f"tag p={p:g}") + (", w=1" if w == 1 else f", w={w:g} {m}")
+        ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=label)
+    ax.set_xticks(range(len(settings)), settings, rotation=20)
+    ax.set_ylabel("success % (95% Wilson CI)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def render(stats: list[CellStats], config_text: str | None, images: dict[str, str]) -> str:
+    n_cells = len(stats)
+    lines = [
+        "# Results: TAG on tag_clutter (tiny tag_pi0, CPU)",
+        "",
+        "Generated by `python -m lerobot_tag.experiment.report` from the evaluation JSON in",
+        "`experiments/tag_clutter/results/` (one file per training run, setting and cell). Do not edit by hand.",
+        "",
+        f"{n_cells} cells. Rates pool the episodes of every training seed of a cell; brackets are 95% Wilson",
+        "intervals. `process score` is the mean stage reached (reach: approached 0.5, reached 1) ± a 95%",
+        "normal interval. Evaluation seeds are held out from the recording seeds.",
+        "",
+        "## How these numbers were produced",
+        "",
+        "```bash",
+        "bash scripts/setup.sh",
+        "export HF_HUB_OFFLINE=1 MUJOCO_GL=egl",
+        "# record, train every run (resumable), evaluate every cell (skips finished ones), write this page:",
+        ".venv/bin/lerobot-tag-experiment --config_path=experiments/tag_clutter/config.yaml",
+        "```",
+        "",
+    ]
+    if config_text:
+        lines += ["`experiments/tag_clutter/config.yaml`:", "", "```yaml", config_text.rstrip(), "```", ""]
+    lines += grid_tables(stats)
+    modes = sorted({s.mode for s in stats if s.mode})
+    suite_mode = "background" if "background" in modes else (modes[0] if modes else None)
+    lines += [f"### Per setting (success % [95% CI] / wrong object %; guided columns use `{suite_mode}`)", ""]
+    lines += settings_table(stats, suite_mode) + [""]
+    for title, name in images.items():
+        lines += [f"![{title}](images/{name})", ""]
+    lines += ["## Against the paper's claims", ""] + comparison(stats)
+    return "\n".join(lines) + "\n"
+
+
+def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_path: Path | None = None) -> str:
+    stats = pool(load_cells(results_dir))
+    config_path = config_path or results_dir.parent / "config.yaml"
+    config_text = config_path.read_text() if config_path.is_file() else None
+    images = {}
+    modes = {s.mode for s in stats if s.mode}
+    if plot_scale_curves(stats, images_dir / "results_guidance_scale.png"):
+        images["success vs guidance scale"] = "results_guidance_scale.png"
+    if plot_settings_bars(stats, images_dir / "results_settings.png",
+                          "background" if "background" in modes else min(modes, default="")):
+        images["success per setting"] = "results_settings.png"
+    text = render(stats, config_text, images)
+    docs_path.parent.mkdir(parents=True, exist_ok=True)
+    docs_path.write_text(text)
+    print(f"wrote {docs_path} ({len(stats)} cells) and {len(images)} plots under {images_dir}")
+    return text
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    write_report(
+        Path(args[0]) if args else Path("experiments/tag_clutter/results"),
+        Path(args[1]) if len(args) > 1 else Path("docs/results.md"),
+        Path(args[2]) if len(args) > 2 else Path("docs/images"),
+    )

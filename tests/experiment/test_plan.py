@@ -1,0 +1,56 @@
+import pytest
+
+from lerobot_tag.experiment.cli import ExperimentConfig
+from lerobot_tag.experiment.plan import Cell, EvalPlan, TrainRun, grid_cells, parse_setting
+
+
+def test_parse_setting_combines_parts():
+    s = parse_setting("lookalike+d6+noise")
+    assert (s.task, s.num_distractors, s.perturbation) == ("reach_lookalike", 6, "noise")
+    assert parse_setting("nominal").env_args(64) == [
+        "--env.type=tag_clutter", "--env.task=reach", "--env.num_distractors=3",
+        "--env.perturbation=none", "--env.image_size=64",
+    ]
+
+
+def test_parse_setting_names_the_valid_parts():
+    with pytest.raises(ValueError, match="Unknown setting part 'fog'.*lookalike"):
+        parse_setting("d6+fog")
+
+
+def test_grid_has_w1_once_and_every_guided_pair():
+    cells = grid_cells([1.0, 1.25, 2.0], ["background", "erase"])
+    assert [c.name for c in cells] == ["w1", "w1.25_background", "w1.25_erase", "w2_background", "w2_erase"]
+    with pytest.raises(ValueError, match="Unknown uncond mode 'grey'"):
+        grid_cells([1.25], ["grey"])
+
+
+def test_cells_ask_the_env_for_the_stream_their_mode_reads():
+    assert Cell(1.0, "erase").env_stream_args() == []  # w = 1 never reads the uncond image
+    assert Cell(1.5, "black").env_stream_args() == []
+    assert Cell(1.5, "erase").env_stream_args() == ["--env.erased=true", "--env.stream_cameras=[front]"]
+    assert Cell(1.5, "gray_mask").env_stream_args()[0] == "--env.target_mask=true"
+    assert Cell(1.5, "background").policy_args() == ["--policy.guidance_scale=1.5", "--policy.uncond_mode=background"]
+
+
+def test_plan_runs_the_grid_only_where_asked_and_the_baseline_unguided():
+    plan = EvalPlan(grid_settings=["nominal"], suite_settings=["d6", "nominal"], guidance_scales=[1, 1.25, 8],
+                    uncond_modes=["background", "black"], suite_scales=[1, 1.25])
+    tag = [(s.name, c.name) for s, c in plan.cells(TrainRun(0.1, 1))]
+    assert tag == [("nominal", "w1"), ("nominal", "w1.25_background"), ("nominal", "w1.25_black"),
+                   ("nominal", "w8_background"), ("nominal", "w8_black"), ("d6", "w1"), ("d6", "w1.25_background")]
+    base = [(s.name, c.name) for s, c in plan.cells(TrainRun(0.0, 1))]
+    assert base == [("nominal", "w1"), ("d6", "w1")]
+    plan.guide_baseline = True
+    assert len(plan.cells(TrainRun(0.0, 1))) == len(tag)
+
+
+def test_config_keeps_evaluation_seeds_held_out():
+    with pytest.raises(ValueError, match="overlaps the recording seeds"):
+        ExperimentConfig(num_episodes=1000, eval_seed=1500)
+    with pytest.raises(ValueError, match="Unknown stages"):
+        ExperimentConfig(stages=["training"])
+    cfg = ExperimentConfig(seeds=[1, 2], counterfactual_probs=[0.1, 0.0])
+    assert [r.name for r in cfg.runs] == ["prob0.1_seed1", "prob0.1_seed2", "prob0_seed1", "prob0_seed2"]
+    args = cfg.train_args(TrainRun(0.0, 2))
+    assert "--policy.counterfactual_prob=0.0" in args and "--seed=2" in args

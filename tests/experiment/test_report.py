@@ -1,0 +1,90 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lerobot_tag.experiment.report import load_cells, pool, render, wilson, write_report
+
+
+def test_wilson_matches_the_closed_form_and_stays_in_bounds():
+    lo, hi = wilson(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+    assert wilson(0, 100)[0] == 0.0 and 0.03 < wilson(0, 100)[1] < 0.04  # not a zero-width interval
+    assert wilson(100, 100)[1] == 1.0
+    with pytest.raises(ValueError):
+        wilson(0, 0)
+
+
+def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=0.0):
+    k_s, k_w = round(success_rate * n), round(wrong_rate * n)
+    succ = np.arange(n) < k_s
+    wrong = (np.arange(n) >= k_s) & (np.arange(n) < k_s + k_w)
+    episodes = [{"episode_seed": i, "instruction": "go to the red block", "steps": 20, "is_success": bool(s),
+                 "wrong_object": bool(w), "near_miss": False, "process_score": 1.0 if s else 0.5}
+                for i, (s, w) in enumerate(zip(succ, wrong, strict=True))]
+    run = f"prob{prob:g}_seed{seed}"
+    name = "w1" if scale == 1 else f"w{scale:g}_{mode}"
+    path = tmp / run / setting / f"{name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({
+        "run": run, "counterfactual_prob": prob, "train_seed": seed, "setting": {"name": setting},
+        "guidance_scale": scale, "uncond_mode": mode, "n_episodes": n, "episodes": episodes}))
+
+
+@pytest.fixture
+def results(tmp_path):
+    curve = {1.0: 0.5, 1.25: 0.7, 1.5: 0.65, 2.0: 0.6, 8.0: 0.2}
+    for seed in (1, 2):
+        for scale, rate in curve.items():
+            for mode in ("background", "erase"):
+                _cell(tmp_path, 0.1, seed, "nominal", scale, mode, rate - (0.1 if mode == "erase" and scale > 1 else 0),
+                      wrong_rate=0.1)
+                if scale == 1.0:
+                    break
+        _cell(tmp_path, 0.0, seed, "nominal", 1.0, None, 0.45, wrong_rate=0.3)
+        _cell(tmp_path, 0.1, seed, "d6", 1.0, None, 0.3)
+        _cell(tmp_path, 0.1, seed, "d6", 1.25, "background", 0.4)
+        _cell(tmp_path, 0.0, seed, "d6", 1.0, None, 0.25)
+    return tmp_path
+
+
+def test_pool_sums_episodes_over_seeds(results):
+    stats = {(s.setting, s.prob, s.scale, s.mode): s for s in pool(load_cells(results))}
+    peak = stats[("nominal", 0.1, 1.25, "background")]
+    assert peak.n == 80 and peak.seeds == (1, 2)
+    assert peak.counts["is_success"] == 56 and peak.rate("is_success") == pytest.approx(0.7)
+    assert peak.interval("is_success") == wilson(56, 80)
+    assert peak.process_mean == pytest.approx(0.85)
+    assert math.isclose(stats[("nominal", 0.0, 1.0, None)].rate("is_success"), 0.45)
+
+
+def test_report_states_what_the_numbers_show(results, tmp_path):
+    docs, images = tmp_path / "docs" / "results.md", tmp_path / "docs" / "images"
+    text = write_report(results, docs, images)
+    assert docs.read_text() == text
+    assert (images / "results_guidance_scale.png").stat().st_size > 1000
+    assert (images / "results_settings.png").stat().st_size > 1000
+    assert "| tag_pi0 (counterfactual_prob 0.1), w = 1.25, background | 70.0 [59, 79]" in text
+    assert "background: success peaks at w = 1.25 (70.0%" in text
+    assert "at w = 8 it is 20.0% (falls off)" in text
+    assert ("Static uncond images beat real-time ones: best static w = 1.25, background 70.0% vs best "
+            "real-time w = 1.25, erase 60.0%") in text
+    assert "baseline 30.0%, best tag_pi0 cell (w = 1.25, background) 10.0% (-20.0 points" in text
+    # per-setting row: baseline, tag w=1, tag w=1.25 background (erase is not the suite mode)
+    assert "| `d6` | 25.0 [17, 35] / 0 | 30.0 [21, 41] / 0 | 40.0 [30, 51] / 0 | — |" in text
+
+
+def test_report_says_when_guidance_does_not_help(tmp_path):
+    for seed in (1,):
+        _cell(tmp_path, 0.1, seed, "nominal", 1.0, None, 0.8)
+        for scale in (1.25, 2.0, 8.0):
+            _cell(tmp_path, 0.1, seed, "nominal", scale, "black", 0.8 - 0.1 * scale)
+    stats = pool(load_cells(tmp_path))
+    text = render(stats, None, {})
+    assert "black: success peaks at w = 1 (80.0%" in text
+
+
+def test_report_without_results_names_the_fix(tmp_path):
+    with pytest.raises(FileNotFoundError, match="lerobot-tag-experiment --stages='\\[eval\\]'"):
+        write_report(tmp_path, tmp_path / "r.md", tmp_path)
