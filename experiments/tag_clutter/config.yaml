@@ -8,6 +8,7 @@ train_setting: nominal
 image_size: 64
 num_episodes: 1000
 noise_std: 0.3
+stream_storage: video  # the recorded data predates PNG streams; image is the faster default
 record_seed: 0
 seeds: [1, 2, 3]
 counterfactual_probs: [0.1, 0.0]

@@ -129,6 +129,7 @@ class TagClutterEnv(gym.Env):
         self._steps = 0
         self._episode_seed = 0
         self._rollout_start = False
+        self._last_front: np.ndarray | None = None
 
     # ------------------------------------------------------------------ simulation
     def _set_qpos(self, joint: str, value: float) -> None:
@@ -246,6 +247,8 @@ class TagClutterEnv(gym.Env):
                 img = add_noise(img, noise)
                 erased = None if erased is None else add_noise(erased, noise)
             out[cam] = img
+            if cam == "front":
+                self._last_front = img  # what render() returns: lerobot-eval's videos cost no extra frame
             if erased is not None:
                 out[naming.erased_key(cam)] = erased
             if cf and self.streams[naming.Stream.BACKGROUND]:
@@ -256,7 +259,10 @@ class TagClutterEnv(gym.Env):
         return out
 
     def render(self) -> np.ndarray:
-        return self._render("front")
+        """The front camera as the policy last saw it (rendered anew before the first reset)."""
+        if self._last_front is None:
+            return self._render("front")
+        return self._last_front.copy()
 
     def _obs(self) -> dict:
         return {"pixels": self._pixels(), "agent_pos": self._agent_pos()}

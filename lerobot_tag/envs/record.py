@@ -27,6 +27,7 @@ from .configs import TagClutterEnvConfig
 logger = logging.getLogger(__name__)
 STATE_NAMES = ["x", "y", "z", "gripper_opening"]
 ACTION_NAMES = ["dx", "dy", "dz", "grip"]
+STREAM_STORAGES = ("image", "video")
 
 
 @dataclass
@@ -40,6 +41,11 @@ class RecordConfig:
     # Record every counterfactual stream (erased, background, target mask) of --env.stream_cameras.
     # False: record what the --env.erased / --env.background / --env.target_mask flags say.
     counterfactual: bool = True
+    # How the erased and background streams are stored. LeRobot decodes every stored stream for
+    # every training sample, whether or not the swap uses it: "image" (PNG) frames decode in
+    # microseconds at these sizes, "video" (AV1, like the cameras) is smaller on disk but a seek and
+    # decode per sample. Target masks are always PNG (exact).
+    stream_storage: str = "image"
     keep_failures: bool = False
     max_attempts_factor: float = 1.5  # give up after num_episodes * factor seeds
     resume: bool = False
@@ -52,6 +58,11 @@ class RecordConfig:
             raise ValueError(f"num_episodes={self.num_episodes} must be at least 1.")
         if self.noise_std < 0:
             raise ValueError(f"noise_std={self.noise_std} must be >= 0 (0 records the noiseless expert).")
+        if self.stream_storage not in STREAM_STORAGES:
+            raise ValueError(
+                f"stream_storage={self.stream_storage!r} is unknown; use --stream_storage with one of "
+                f"{list(STREAM_STORAGES)}."
+            )
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite exclude each other; pick one.")
         if self.repo_id is None:
@@ -61,8 +72,9 @@ class RecordConfig:
             self.env.__post_init__()  # refresh features with the streams
 
 
-def dataset_features(env_cfg: TagClutterEnvConfig) -> dict:
-    """LeRobot dataset features for the env: cameras and streams as video, masks as images."""
+def dataset_features(env_cfg: TagClutterEnvConfig, stream_storage: str = "image") -> dict:
+    """LeRobot dataset features for the env: cameras as video, erased/background streams as
+    ``stream_storage`` ("image" or "video"), masks as images."""
     size = env_cfg.image_size
     feats: dict[str, dict] = {
         OBS_STATE: {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": STATE_NAMES},
@@ -70,7 +82,10 @@ def dataset_features(env_cfg: TagClutterEnvConfig) -> dict:
     }
     for key in env_cfg.pixel_keys:
         parsed = naming.parse_stream_key(key)
-        dtype = "image" if parsed and parsed[1] is naming.Stream.TARGET_MASK else "video"
+        if parsed is None:
+            dtype = "video"
+        else:
+            dtype = "image" if parsed[1] is naming.Stream.TARGET_MASK else stream_storage
         feats[f"{OBS_IMAGES}.{key}"] = {
             "dtype": dtype,
             "shape": (size, size, 3),
@@ -86,11 +101,13 @@ def _open_dataset(cfg: RecordConfig, features: dict) -> LeRobotDataset:
         if not exists:
             raise FileNotFoundError(f"--resume=true but no dataset at {root}; drop --resume to create one.")
         ds = LeRobotDataset.resume(cfg.repo_id, root=root)
-        have = {k for k in ds.meta.features if k.startswith("observation") or k == ACTION}
-        if have != set(features):
+        have = {k: f["dtype"] for k, f in ds.meta.features.items() if k.startswith("observation") or k == ACTION}
+        want = {k: f["dtype"] for k, f in features.items()}
+        if have != want:
             raise ValueError(
-                f"The dataset at {root} has features {sorted(have)}, this run would write "
-                f"{sorted(features)}; resume with the same --env options or record to a new --root."
+                f"The dataset at {root} has features {sorted(have.items())}, this run would write "
+                f"{sorted(want.items())}; resume with the same --env options and --stream_storage, or "
+                "record to a new --root."
             )
         return ds
     if root is not None and root.exists():
@@ -115,7 +132,7 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
 
     from .expert import run_expert_episode
 
-    features = dataset_features(cfg.env)
+    features = dataset_features(cfg.env, cfg.stream_storage)
     ds = _open_dataset(cfg, features)
     done = ds.meta.total_episodes
     # Resume from the next unused seed, recorded in the dataset so failures stay skipped.

@@ -48,6 +48,7 @@ class ExperimentConfig:
     image_size: int = 64
     num_episodes: int = 1000
     noise_std: float = 0.3
+    stream_storage: str = "image"  # how the recorder stores the erased stream (image | video)
     record_seed: int = 0
     seeds: list[int] = field(default_factory=lambda: [1, 2, 3])
     counterfactual_probs: list[float] = field(default_factory=lambda: [0.1, 0.0])
@@ -147,7 +148,8 @@ def experiment(cfg: ExperimentConfig) -> None:
     if "record" in cfg.stages:
         setting = parse_setting(cfg.train_setting)
         commands.record(cfg.dataset_root, cfg.repo_id, setting.env_args(cfg.image_size)[1:], cfg.num_episodes,
-                        cfg.noise_std, cfg.record_seed, out / "logs" / f"record_{cfg.train_setting}.log")
+                        cfg.noise_std, cfg.record_seed, out / "logs" / f"record_{cfg.train_setting}.log",
+                        cfg.stream_storage)
     if "train" in cfg.stages:
         for run in cfg.runs:
             commands.train(cfg.train_dir(run), cfg.train.steps, cfg.train_args(run),

@@ -35,7 +35,7 @@ def dataset_ready(root: Path) -> bool:
 
 
 def record(root: Path, repo_id: str, env_args: list[str], num_episodes: int, noise_std: float, seed: int,
-           log: Path) -> None:
+           log: Path, stream_storage: str = "image") -> None:
     """Scripted-expert demonstrations with the ``_erased`` stream of the front camera (what tag_pi0's
     swap step reads; every stored video is decoded for every sample, so nothing more is stored)."""
     if dataset_ready(root):
@@ -46,7 +46,8 @@ def record(root: Path, repo_id: str, env_args: list[str], num_episodes: int, noi
     run_cli(
         [str(BIN / "lerobot-tag-record"), *env_args, "--counterfactual=false", "--env.erased=true",
          "--env.stream_cameras=[front]", f"--num_episodes={num_episodes}", f"--noise_std={noise_std}",
-         f"--root={root}", f"--repo_id={repo_id}", f"--seed={seed}", *resume],
+         f"--stream_storage={stream_storage}", f"--root={root}", f"--repo_id={repo_id}", f"--seed={seed}",
+         *resume],
         log,
     )
 

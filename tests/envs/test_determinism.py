@@ -51,3 +51,14 @@ def test_each_suite_changes_the_view_but_not_the_layout(make_tag_env):
         if suite != "layout":
             np.testing.assert_array_equal(env.layout.positions, layout.positions)
             assert env.task_description == plain.task_description
+
+
+def test_render_is_the_front_view_the_policy_saw(make_tag_env):
+    env = make_tag_env(task="reach", perturbation="noise", image_size=48)
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(env.render(), obs["pixels"]["front"])
+    obs, *_ = env.step(np.array([1.0, 0.0, 0.0, 1.0], dtype=np.float32))
+    frame = env.render()
+    np.testing.assert_array_equal(frame, obs["pixels"]["front"])
+    frame[:] = 0  # a copy: writing to it leaves the env alone
+    assert env.render().any()

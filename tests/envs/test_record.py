@@ -38,8 +38,12 @@ def test_record_then_resume_loads_with_every_stream(tmp_path):
         assert key in ds.meta.stats, key
     for c in cams:
         assert ds.meta.features[naming.target_mask_key(naming.camera_key(c))]["dtype"] == "image"
-        assert naming.erased_key(naming.camera_key(c)) in ds.meta.video_keys
-        assert naming.background_key(naming.camera_key(c)) in ds.meta.video_keys
+        # Counterfactual streams are PNG by default (decoded for every sample, so cheap), cameras video.
+        assert ds.meta.features[naming.erased_key(naming.camera_key(c))]["dtype"] == "image"
+        assert ds.meta.features[naming.background_key(naming.camera_key(c))]["dtype"] == "image"
+        assert naming.camera_key(c) in ds.meta.video_keys
+    with pytest.raises(ValueError, match="--stream_storage"):
+        record(_cfg(root, 4, resume=True, stream_storage="video"))  # would mix storages
     frame = ds[0]
     for key in streams:
         assert frame[key].shape == (3, 48, 48), key
@@ -56,6 +60,8 @@ def test_record_then_resume_loads_with_every_stream(tmp_path):
 def test_bad_record_config_names_the_fix(tmp_path):
     with pytest.raises(ValueError, match="num_episodes"):
         _cfg(tmp_path, 0)
+    with pytest.raises(ValueError, match="use --stream_storage with one of"):
+        _cfg(tmp_path, 1, stream_storage="png")
     with pytest.raises(FileNotFoundError, match="drop --resume"):
         record(_cfg(tmp_path / "missing", 1, resume=True))
 
@@ -65,7 +71,8 @@ def test_record_only_the_streams_asked_for(tmp_path):
         task="reach", num_distractors=1, image_size=32, erased=True, stream_cameras=["front"]
     )
     cfg = RecordConfig(
-        env=env, root=str(tmp_path / "ds"), repo_id="local/t", num_episodes=1, counterfactual=False
+        env=env, root=str(tmp_path / "ds"), repo_id="local/t", num_episodes=1, counterfactual=False,
+        stream_storage="video",
     )
     record(cfg)
     ds = LeRobotDataset("local/t", root=tmp_path / "ds")
@@ -75,3 +82,5 @@ def test_record_only_the_streams_asked_for(tmp_path):
         "observation.images.front_erased",
         "observation.images.wrist",
     ]
+    assert sorted(ds.meta.video_keys) == images
+    assert ds[0]["observation.images.front_erased"].shape == (3, 32, 32)
