@@ -1,0 +1,70 @@
+"""The whole loop through the CLIs, small: record -> lerobot-train (cut short, then resumed) ->
+lerobot-eval cells -> report. The long runs of docs/results.md use the same commands."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXPERIMENT = str(Path(sys.executable).with_name("lerobot-tag-experiment"))
+
+
+def run_experiment(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
+    args = [
+        EXPERIMENT, f"--output_dir={tmp / 'out'}", f"--results_dir={tmp / 'results'}",
+        f"--docs_path={tmp / 'docs' / 'results.md'}", f"--images_dir={tmp / 'docs' / 'images'}",
+        "--num_episodes=4", "--seeds=[7]", "--counterfactual_probs=[0.5]", "--train.batch_size=4",
+        "--train.save_freq=2", "--train.chunk_size=4", "--train.n_action_steps=4", "--train.num_workers=0",
+        "--eval_episodes=2", "--eval_batch_size=2", "--eval_seed=1000",
+        "--eval.grid_settings=[nominal]", "--eval.guidance_scales=[1.0,1.25,2.0]",
+        "--eval.uncond_modes=[background,erase]", "--eval.suite_settings=[d6]", "--eval.suite_scales=[1.25]",
+        *extra,
+    ]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    return subprocess.run(args, check=False, capture_output=True, text=True, env=env, timeout=900, cwd=tmp)
+
+
+@pytest.mark.slow
+def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
+    # A run cut short after 2 steps, ...
+    first = run_experiment(tmp_path, "--stages=[record,train]", "--train.steps=2")
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    train_dir = tmp_path / "out" / "train" / "prob0.5_seed7"
+    assert (train_dir / "checkpoints" / "000002" / "pretrained_model" / "model.safetensors").is_file()
+
+    # ... is resumed from its checkpoint to 4 steps, then evaluated and reported.
+    second = run_experiment(tmp_path, "--train.steps=4")
+    assert second.returncode == 0, second.stdout[-3000:] + second.stderr[-3000:]
+    assert (train_dir / "checkpoints" / "000004" / "pretrained_model" / "model.safetensors").is_file()
+    train_log = (tmp_path / "out" / "logs" / "train_prob0.5_seed7.log").read_text()
+    assert "Resuming" in train_log or "resum" in train_log.lower()
+    assert "lerobot-tag-record" not in second.stdout  # the dataset was kept
+
+    results = sorted(p.relative_to(tmp_path / "results").as_posix() for p in (tmp_path / "results").rglob("*.json"))
+    assert results == [
+        "prob0.5_seed7/d6/w1.25_background.json",
+        "prob0.5_seed7/nominal/w1.25_background.json",
+        "prob0.5_seed7/nominal/w1.25_erase.json",
+        "prob0.5_seed7/nominal/w1.json",
+        "prob0.5_seed7/nominal/w2_background.json",
+        "prob0.5_seed7/nominal/w2_erase.json",
+    ]
+    cell = json.loads((tmp_path / "results" / "prob0.5_seed7" / "d6" / "w1.25_background.json").read_text())
+    assert cell["n_episodes"] == 2 and len(cell["episodes"]) == 2
+    assert cell["setting"]["num_distractors"] == 6 and cell["guidance_scale"] == 1.25
+    assert cell["train_steps"] == 4
+    # lerobot-eval's own success rate agrees with the env's per-episode metrics
+    assert cell["lerobot_eval"]["pc_success"] == pytest.approx(
+        100 * sum(e["is_success"] for e in cell["episodes"]) / 2)
+    assert len({e["episode_seed"] for e in cell["episodes"]}) == 2
+
+    report = (tmp_path / "docs" / "results.md").read_text()
+    assert "### Guidance sweep: `nominal`" in report and "| `d6` |" in report
+    assert (tmp_path / "docs" / "images" / "results_guidance_scale.png").is_file()
+
+    # Nothing is redone on a rerun.
+    third = run_experiment(tmp_path, "--train.steps=4", "--stages=[record,train,eval]")
+    assert third.returncode == 0 and "$ " not in third.stdout, third.stdout[-2000:]
