@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--scales", default="1.0,1.25", help="comma-separated guidance scales")
     p.add_argument("--uncond-mode", default="background")
     p.add_argument("--image-size", type=int, default=64)
-    p.add_argument("--seed", type=int, default=1000, help="first evaluation seed (recording uses 0..)")
+    p.add_argument("--seed", type=int, default=100_000, help="first evaluation seed (recording uses 0..)")
     args = p.parse_args(argv)
 
     out = Path(args.output_dir).resolve()

@@ -3,17 +3,17 @@
 # to results_dir (committed), from which docs/results.md is generated.
 output_dir: outputs/experiment
 results_dir: experiments/tag_clutter/results
-# Training data: 1000 scripted-expert demonstrations of reach among 4 distinct colours.
+# Training data: 600 scripted-expert demonstrations of reach among 4 distinct colours.
 train_setting: nominal
 image_size: 64
-num_episodes: 1000
+num_episodes: 600
 noise_std: 0.3
-stream_storage: video  # the recorded data predates PNG streams; image is the faster default
+stream_storage: image
 record_seed: 0
 seeds: [1, 2, 3]
 counterfactual_probs: [0.1, 0.0]
 train:
-  steps: 6000
+  steps: 5000
   batch_size: 32
   save_freq: 1000
   chunk_size: 10

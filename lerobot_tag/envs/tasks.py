@@ -23,7 +23,9 @@ PERTURBATIONS = ("none", *SUITES, "all")
 LAYOUT_SPREAD = 0.9  # the layout suite packs objects this much tighter ...
 LAYOUT_SHIFT = (0.04, 0.05)  # ... and shifts the sampling region by up to this much (m)
 
-# Distinct colours for the plain tasks (RGB in [0, 1]).
+# Colours (RGB in [0, 1]). Plain scenes use the first 1 + num_distractors of them, in this order:
+# with 3 distractors always the four most distinct (red, green, blue, yellow), so the plain task
+# asks which of four known colours is named; more distractors add the nearer hues.
 COLORS: dict[str, tuple[float, float, float]] = {
     "red": (0.85, 0.12, 0.10),
     "green": (0.10, 0.62, 0.18),
@@ -163,10 +165,11 @@ def instruction(family: str, target: ObjectSpec) -> str:
 
 
 def sample_objects(rng: np.random.Generator, n_distractors: int, lookalike: bool) -> tuple[ObjectSpec, ...]:
-    """Target first. Plain: distinct colours. Look-alike: same colour other size, then near colours."""
+    """Target first. Plain: the first ``n_distractors + 1`` colours, target drawn among them.
+    Look-alike: same colour other size, then near colours, then the rest."""
     names = list(COLORS)
     if not lookalike:
-        picked = rng.choice(len(names), size=n_distractors + 1, replace=False)
+        picked = rng.permutation(n_distractors + 1)
         return tuple(ObjectSpec(names[i], None) for i in picked)
     target = ObjectSpec(names[rng.integers(len(names))], str(rng.choice(list(SIZES))))
     other = "large" if target.size == "small" else "small"
