@@ -50,7 +50,7 @@ def make_training(root: Path, prob: float, batch_size: int):
     from lerobot.configs import FeatureType
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
-    from lerobot.datasets.utils import dataset_to_policy_features
+    from lerobot.utils.feature_utils import dataset_to_policy_features
 
     from lerobot_tag.policies.tag_pi0 import TAGPI0Config, make_tag_pi0_pre_post_processors
     from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy

@@ -66,6 +66,8 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert (images / "results_guidance_scale.png").stat().st_size > 1000
     assert (images / "results_settings.png").stat().st_size > 1000
     assert "| tag_pi0 (counterfactual_prob 0.1), w = 1.25, background | 70.0 [59, 79]" in text
+    assert ("Training runs in these results: tag_pi0 (counterfactual_prob 0.1): seeds [1, 2]; "
+            "baseline (plain pi0 training, prob 0): seeds [1, 2].") in text
     assert "background: success peaks at w = 1.25 (70.0%" in text
     assert "at w = 8 it is 20.0% (falls off)" in text
     assert ("Static uncond images beat real-time ones: best static w = 1.25, background 70.0% vs best "
@@ -83,6 +85,7 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
     stats = pool(load_cells(tmp_path))
     text = render(stats, None, {})
     assert "black: success peaks at w = 1 (80.0%" in text
+    assert "baseline (prob 0): none yet" in text
 
 
 def test_report_without_results_names_the_fix(tmp_path):
