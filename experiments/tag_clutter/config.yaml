@@ -24,6 +24,8 @@ train:
 eval_episodes: 100
 eval_batch_size: 50
 eval_seed: 100000
+# Provisional until the baseline sweep (w = 1 on every setting, 3 seeds) is in: the full grid then
+# goes to the settings where the baseline still reaches wrong objects most often.
 eval:
   grid_settings: [nominal]
   suite_settings: [d6, lookalike, camera, lighting, texture, noise, layout]
