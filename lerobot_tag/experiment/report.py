@@ -170,6 +170,7 @@ def comparison(stats: list[CellStats]) -> list[str]:
             guided = [s for s in cells if s.scale != 1.0]
             if unguided is None or not guided:
                 continue
+            header = len(lines)
             lines.append(f"**`{setting}`, tag_pi0 p={prob:g}** (unguided success "
                          f"{100 * unguided.rate('is_success'):.1f}%):")
             for mode in sorted({s.mode for s in guided}):
@@ -205,8 +206,13 @@ def comparison(stats: list[CellStats]) -> list[str]:
                     f"({best.label}) {100 * best.rate('wrong_object'):.1f}% ({'-' if d < 0 else '+'}"
                     f"{abs(100 * d):.1f} points; paper: TAG reduces them)."
                 )
+            if len(lines) == header + 1:
+                del lines[header:]  # nothing to compare here yet
+                continue
             lines.append("")
-    return lines or ["Not enough cells yet to compare (each needs an unguided and several guided cells).", ""]
+    empty = ("Not enough cells yet to compare: each claim needs an unguided cell and at least two guided "
+             "scales of a mode, or a baseline (prob 0) cell for the wrong-object claim.")
+    return lines or [empty, ""]
 
 
 def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:

@@ -86,6 +86,8 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
     text = render(stats, None, {})
     assert "black: success peaks at w = 1 (80.0%" in text
     assert "baseline (prob 0): none yet" in text
+    only_two = pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)])
+    assert "Not enough cells yet to compare" in render(only_two, None, {})  # no empty headings
 
 
 def test_report_without_results_names_the_fix(tmp_path):
