@@ -132,6 +132,20 @@ def grid_tables(stats: list[CellStats]) -> list[str]:
     return lines
 
 
+def _series_label(prob: float, scale: float, mode: str | None) -> str:
+    """A (training, cell) column of the per-setting table and bar plot."""
+    return ("baseline" if prob == 0 else f"tag p={prob:g}") + (", w=1" if scale == 1 else f", w={scale:g} {mode}")
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def settings_table(stats: list[CellStats], mode: str) -> list[str]:
     """One row per setting: baseline, tag_pi0 unguided, tag_pi0 at each guided scale of ``mode``."""
     columns: list[tuple[float, float, str | None]] = []
@@ -142,8 +156,7 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
     columns.sort(key=lambda k: (-k[0] if k[0] == 0 else 1, k[1]))
     by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
     settings = sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
-    titles = [("baseline" if p == 0 else f"tag p={p:g}") + (", w=1" if w == 1 else f", w={w:g} {m}")
-              for p, w, m in columns]
+    titles = [_series_label(p, w, m) for p, w, m in columns]
     lines = ["| setting | " + " | ".join(titles) + " |", "|---" * (len(columns) + 1) + "|"]
     for name in settings:
         cells = []
@@ -249,10 +262,7 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
         ax.set_ylabel("success % (95% Wilson CI)")
         ax.set_title(setting)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return True
 
 
@@ -281,15 +291,11 @@ def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:
             ys.append(100 * r)
             lo.append(100 * (r - a))
             hi.append(100 * (b - r))
-        label = ("baseline" if p == 0 else f"tag p={p:g}") + (", w=1" if w == 1 else f", w={w:g} {m}")
-        ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=label)
+        ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=_series_label(p, w, m))
     ax.set_xticks(range(len(settings)), settings, rotation=20)
     ax.set_ylabel("success % (95% Wilson CI)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
     return True
 
 
