@@ -25,7 +25,9 @@ LAYOUT_SHIFT = (0.04, 0.05)  # ... and shifts the sampling region by up to this 
 
 # Colours (RGB in [0, 1]). Plain scenes use the first 1 + num_distractors of them, in this order:
 # with 3 distractors always the four most distinct (red, green, blue, yellow), so the plain task
-# asks which of four known colours is named; more distractors add the nearer hues.
+# asks which of four known colours is named; more distractors add the nearer hues. The target of a
+# plain scene is always one of the first PLAIN_TARGET_COLORS, so that a policy trained on the
+# 3-distractor task is tested on clutter with more distractors, not on colour words it never read.
 COLORS: dict[str, tuple[float, float, float]] = {
     "red": (0.85, 0.12, 0.10),
     "green": (0.10, 0.62, 0.18),
@@ -48,6 +50,7 @@ NEAR_COLORS: dict[str, tuple[str, ...]] = {
     "yellow": ("orange", "green"),
 }
 # Cube half sizes (m). Plain tasks use one size; look-alike tasks use two.
+PLAIN_TARGET_COLORS = 4
 SIZES: dict[str, float] = {"small": 0.018, "large": 0.027}
 PLAIN_HALF_SIZE = 0.024
 MAX_HALF_SIZE = max(max(SIZES.values()), PLAIN_HALF_SIZE)
@@ -165,11 +168,18 @@ def instruction(family: str, target: ObjectSpec) -> str:
 
 
 def sample_objects(rng: np.random.Generator, n_distractors: int, lookalike: bool) -> tuple[ObjectSpec, ...]:
-    """Target first. Plain: the first ``n_distractors + 1`` colours, target drawn among them.
-    Look-alike: same colour other size, then near colours, then the rest."""
+    """Target first. Plain: the first ``n_distractors + 1`` colours, the target drawn among the
+    first ``PLAIN_TARGET_COLORS`` of them. Look-alike: same colour other size, then near colours,
+    then the rest."""
     names = list(COLORS)
     if not lookalike:
-        picked = rng.permutation(n_distractors + 1)
+        n = n_distractors + 1
+        if n <= PLAIN_TARGET_COLORS:
+            picked = rng.permutation(n)  # every colour in the scene can be the target
+        else:
+            target = int(rng.integers(PLAIN_TARGET_COLORS))
+            others = rng.permutation([i for i in range(n) if i != target])
+            picked = np.concatenate([[target], others])
         return tuple(ObjectSpec(names[i], None) for i in picked)
     target = ObjectSpec(names[rng.integers(len(names))], str(rng.choice(list(SIZES))))
     other = "large" if target.size == "small" else "small"
