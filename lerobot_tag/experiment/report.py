@@ -16,6 +16,8 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
+from .plan import parse_setting
+
 RATES = ("is_success", "wrong_object", "near_miss")
 RATE_TITLES = {"is_success": "success", "wrong_object": "wrong object", "near_miss": "near miss"}
 STATIC_MODES = ("background", "black")
@@ -309,7 +311,17 @@ def _runs_line(stats: list[CellStats]) -> str:
     return "; ".join(parts)
 
 
-def render(stats: list[CellStats], config_text: str | None, images: dict[str, str]) -> str:
+def settings_section(stats: list[CellStats], train_setting: str | None) -> list[str]:
+    """What each evaluated setting is, and which one the training demonstrations come from."""
+    lines = ["### Settings", "", "| setting | scenes |", "|---|---|"]
+    for name in sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n)):
+        note = " (the training distribution)" if name == train_setting else ""
+        lines.append(f"| `{name}` | {parse_setting(name).description}{note} |")
+    return lines + [""]
+
+
+def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
+           train_setting: str | None = "nominal") -> str:
     n_cells = len(stats)
     lines = [
         "# Results: TAG on tag_clutter (tiny tag_pi0, CPU)",
@@ -333,6 +345,7 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
         "```",
         "",
     ]
+    lines += settings_section(stats, train_setting)
     if config_text:
         lines += ["`experiments/tag_clutter/config.yaml`:", "", "```yaml", config_text.rstrip(), "```", ""]
     lines += grid_tables(stats)
@@ -357,7 +370,12 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
     if plot_settings_bars(stats, images_dir / "results_settings.png",
                           "background" if "background" in modes else min(modes, default="")):
         images["success per setting"] = "results_settings.png"
-    text = render(stats, config_text, images)
+    train_setting = "nominal"
+    if config_text:
+        import yaml
+
+        train_setting = (yaml.safe_load(config_text) or {}).get("train_setting", train_setting)
+    text = render(stats, config_text, images, train_setting)
     docs_path.parent.mkdir(parents=True, exist_ok=True)
     docs_path.write_text(text)
     print(f"wrote {docs_path} ({len(stats)} cells) and {len(images)} plots under {images_dir}")

@@ -13,6 +13,13 @@ def test_parse_setting_combines_parts():
     ]
 
 
+def test_setting_description_says_what_the_scenes_hold():
+    assert parse_setting("d1").description.endswith("the target is red, green")
+    lookalike = parse_setting("lookalike+noise").description
+    assert lookalike.startswith("reach_lookalike: 3 look-alike distractors") and "names a size" in lookalike
+    assert lookalike.endswith("`noise` perturbation")
+
+
 def test_parse_setting_names_the_valid_parts():
     with pytest.raises(ValueError, match="Unknown setting part 'fog'.*lookalike"):
         parse_setting("d6+fog")
