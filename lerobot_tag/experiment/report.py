@@ -169,6 +169,19 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
     return lines
 
 
+def sweep_ranking(stats: list[CellStats]) -> list[str]:
+    """The baseline sweep the guidance grid's settings are picked from: settings ranked by the
+    baseline's wrong-object rate at w = 1 (where grounding fails, TAG has something to fix)."""
+    base = sorted((s for s in stats if s.prob == 0 and s.scale == 1.0),
+                  key=lambda s: (-s.rate("wrong_object"), s.setting))
+    if not base:
+        return []
+    ranked = "; ".join(f"`{s.setting}` {100 * s.rate('wrong_object'):.0f}% (success "
+                       f"{100 * s.rate('is_success'):.0f}%)" for s in base)
+    return [f"Baseline sweep, settings by the baseline's wrong-object rate at w = 1 ({len(base[0].seeds)} "
+            f"seed(s), {base[0].n} episodes each): {ranked}.", ""]
+
+
 def _best(stats: list[CellStats], setting: str, prob: float, modes) -> CellStats | None:
     cand = [s for s in stats if s.setting == setting and s.prob == prob and s.mode in modes]
     return max(cand, key=lambda s: s.rate("is_success"), default=None)
@@ -353,6 +366,7 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
     suite_mode = "background" if "background" in modes else (modes[0] if modes else None)
     lines += [f"### Per setting (success % [95% CI] / wrong object %; guided columns use `{suite_mode}`)", ""]
     lines += settings_table(stats, suite_mode) + [""]
+    lines += sweep_ranking(stats)
     for title, name in images.items():
         lines += [f"![{title}](images/{name})", ""]
     lines += ["## Against the paper's claims", ""] + comparison(stats)

@@ -75,6 +75,8 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert "baseline 30.0%, best tag_pi0 cell (w = 1.25, background) 10.0% (-20.0 points" in text
     # per-setting row: baseline, tag w=1, tag w=1.25 background (erase is not the suite mode)
     assert "| `d6` | 25.0 [17, 35] / 0 | 30.0 [21, 41] / 0 | 40.0 [30, 51] / 0 | — |" in text
+    assert ("Baseline sweep, settings by the baseline's wrong-object rate at w = 1 (2 seed(s), 80 episodes "
+            "each): `nominal` 30% (success 45%); `d6` 0% (success 25%).") in text
     # each setting is described, and the training one is marked
     assert ("| `nominal` | reach: 3 distractors in distinct colours; the target is red, green, blue, yellow "
             "(the training distribution) |") in text
