@@ -24,11 +24,13 @@ train:
 eval_episodes: 100
 eval_batch_size: 50
 eval_seed: 100000
-# Provisional until the baseline sweep (w = 1 on every setting, 3 seeds) is in: the full grid then
-# goes to the settings where the baseline still reaches wrong objects most often.
+# The full (scale x mode) grid goes to the two settings where the baseline (prob 0, w = 1) reached a
+# wrong object most often in its sweep over every setting (seed 1, 100 episodes each; the report
+# prints the ranking): lookalike 33%, then d6 and texture at 26% each, the tie going to d6, the
+# clutter setting. Every other setting gets w = 1 and w = 1.25 with the background only.
 eval:
-  grid_settings: [nominal]
-  suite_settings: [d6, lookalike, camera, lighting, texture, noise, layout]
+  grid_settings: [d6, lookalike]
+  suite_settings: [nominal, camera, lighting, texture, noise, layout]
   guidance_scales: [1.0, 1.25, 1.5, 2.0, 3.0, 8.0]
   uncond_modes: [background, black, erase, gray_mask]
   suite_scales: [1.0, 1.25]
