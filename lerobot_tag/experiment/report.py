@@ -187,6 +187,21 @@ def _best(stats: list[CellStats], setting: str, prob: float, modes) -> CellStats
     return max(cand, key=lambda s: s.rate("is_success"), default=None)
 
 
+def _pct(s: CellStats, key: str) -> str:
+    lo, hi = s.interval(key)
+    return f"{100 * s.rate(key):.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _overlap(a: CellStats, b: CellStats, key: str) -> str:
+    (alo, ahi), (blo, bhi) = a.interval(key), b.interval(key)
+    return "the CIs overlap" if alo <= bhi and blo <= ahi else "the CIs are apart"
+
+
+def _points(before: CellStats, after: CellStats, key: str) -> str:
+    d = 100 * (after.rate(key) - before.rate(key))
+    return f"{'-' if d < 0 else '+'}{abs(d):.1f} points ({_overlap(before, after, key)})"
+
+
 def comparison(stats: list[CellStats]) -> list[str]:
     """The paper's three claims, checked against these numbers (wording follows the numbers)."""
     lines = []
@@ -198,7 +213,6 @@ def comparison(stats: list[CellStats]) -> list[str]:
             guided = [s for s in cells if s.scale != 1.0]
             if unguided is None or not guided:
                 continue
-            header = len(lines)
             lines.append(f"**`{setting}`, tag_pi0 p={prob:g}** (unguided success "
                          f"{100 * unguided.rate('is_success'):.1f}%):")
             for mode in sorted({s.mode for s in guided}):
@@ -223,23 +237,21 @@ def comparison(stats: list[CellStats]) -> list[str]:
                 lines.append(
                     f"- Static uncond images {verdict} real-time ones: best static {static.label} "
                     f"{100 * static.rate('is_success'):.1f}% vs best real-time {realtime.label} "
-                    f"{100 * realtime.rate('is_success'):.1f}% (paper: static better)."
+                    f"{100 * realtime.rate('is_success'):.1f}% ({_overlap(static, realtime, 'is_success')}; "
+                    "paper: static better)."
                 )
             base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
-            best = max(cells, key=lambda s: s.rate("is_success"))
-            if base is not None:
-                d = best.rate("wrong_object") - base.rate("wrong_object")
-                lines.append(
-                    f"- Wrong-object executions: baseline {100 * base.rate('wrong_object'):.1f}%, best tag_pi0 cell "
-                    f"({best.label}) {100 * best.rate('wrong_object'):.1f}% ({'-' if d < 0 else '+'}"
-                    f"{abs(100 * d):.1f} points; paper: TAG reduces them)."
-                )
-            if len(lines) == header + 1:
-                del lines[header:]  # nothing to compare here yet
-                continue
+            best = max(guided, key=lambda s: s.rate("is_success"))
+            # The two parts of TAG apart: the swap in training (vs the baseline), then guidance.
+            wrong = [] if base is None else [f"baseline {_pct(base, 'wrong_object')}"]
+            swap = "" if base is None else f" (training with the swap: {_points(base, unguided, 'wrong_object')})"
+            wrong += [f"tag_pi0 unguided {_pct(unguided, 'wrong_object')}{swap}",
+                      f"at its most successful guided cell ({best.label}) {_pct(best, 'wrong_object')} "
+                      f"(guidance: {_points(unguided, best, 'wrong_object')})"]
+            lines.append(f"- Wrong-object executions: {'; '.join(wrong)}. Paper: TAG reduces them.")
             lines.append("")
-    empty = ("Not enough cells yet to compare: each claim needs an unguided cell and at least two guided "
-             "scales of a mode, or a baseline (prob 0) cell for the wrong-object claim.")
+    empty = ("Not enough cells yet to compare: each claim needs an unguided tag_pi0 cell and a guided one "
+             "(two guided scales of a mode for the guidance-scale curve).")
     return lines or [empty, ""]
 
 

@@ -71,8 +71,10 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert "background: success peaks at w = 1.25 (70.0%" in text
     assert "at w = 8 it is 20.0% (falls off)" in text
     assert ("Static uncond images beat real-time ones: best static w = 1.25, background 70.0% vs best "
-            "real-time w = 1.25, erase 60.0%") in text
-    assert "baseline 30.0%, best tag_pi0 cell (w = 1.25, background) 10.0% (-20.0 points" in text
+            "real-time w = 1.25, erase 60.0% (the CIs overlap; paper: static better)") in text
+    assert ("Wrong-object executions: baseline 30.0% [21, 41]; tag_pi0 unguided 10.0% [5, 19] (training with the "
+            "swap: -20.0 points (the CIs are apart)); at its most successful guided cell (w = 1.25, background) "
+            "10.0% [5, 19] (guidance: +0.0 points (the CIs overlap)). Paper: TAG reduces them.") in text
     # per-setting row: baseline, tag w=1, tag w=1.25 background (erase is not the suite mode)
     assert "| `d6` | 25.0 [17, 35] / 0 | 30.0 [21, 41] / 0 | 40.0 [30, 51] / 0 | — |" in text
     assert ("Baseline sweep, settings by the baseline's wrong-object rate at w = 1 (2 seed(s), 80 episodes "
@@ -92,8 +94,11 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
     text = render(stats, None, {})
     assert "black: success peaks at w = 1 (80.0%" in text
     assert "baseline (prob 0): none yet" in text
-    only_two = pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)])
-    assert "Not enough cells yet to compare" in render(only_two, None, {})  # no empty headings
+    only_two = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)]), None, {})
+    assert "black: success peaks" not in only_two  # a curve needs two guided scales
+    assert "Wrong-object executions: tag_pi0 unguided 0.0% [0, 9]; at its most successful guided" in only_two
+    only_unguided = pool([c for c in load_cells(tmp_path) if c["guidance_scale"] == 1.0])
+    assert "Not enough cells yet to compare" in render(only_unguided, None, {})  # no empty headings
 
 
 def test_report_without_results_names_the_fix(tmp_path):
