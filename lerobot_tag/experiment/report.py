@@ -222,11 +222,12 @@ def comparison(stats: list[CellStats]) -> list[str]:
                 peak = max(curve, key=lambda s: s.rate("is_success"))
                 big = curve[-1]
                 lo, hi = peak.interval("is_success")
-                overlap = unguided.interval("is_success")[1] >= lo
+                vs_unguided = "" if peak is unguided else (
+                    f"; against unguided, {_overlap(unguided, peak, 'is_success')}")
                 lines.append(
                     f"- {mode}: success peaks at w = {peak.scale:g} ({100 * peak.rate('is_success'):.1f}%, CI "
-                    f"{100 * lo:.0f}-{100 * hi:.0f}; paper: about {PAPER_BEST_SCALE}); "
-                    f"{'within' if overlap else 'outside'} the unguided CI; at w = {big.scale:g} it is "
+                    f"{100 * lo:.0f}-{100 * hi:.0f}; paper: about {PAPER_BEST_SCALE}){vs_unguided}; "
+                    f"at w = {big.scale:g} it is "
                     f"{100 * big.rate('is_success'):.1f}% "
                     f"({'falls off' if big.rate('is_success') < peak.rate('is_success') else 'does not fall off'})."
                 )
