@@ -178,8 +178,8 @@ def sweep_ranking(stats: list[CellStats]) -> list[str]:
         return []
     ranked = "; ".join(f"`{s.setting}` {100 * s.rate('wrong_object'):.0f}% (success "
                        f"{100 * s.rate('is_success'):.0f}%)" for s in base)
-    return [f"Baseline sweep, settings by the baseline's wrong-object rate at w = 1 ({len(base[0].seeds)} "
-            f"seed(s), {base[0].n} episodes each): {ranked}.", ""]
+    return [(f"Baseline sweep, settings by the baseline's wrong-object rate at w = 1 ({len(base[0].seeds)} "
+             f"seed(s), {base[0].n} episodes each): {ranked}."), ""]
 
 
 def _best(stats: list[CellStats], setting: str, prob: float, modes) -> CellStats | None:
@@ -247,8 +247,8 @@ def comparison(stats: list[CellStats]) -> list[str]:
             wrong = [] if base is None else [f"baseline {_pct(base, 'wrong_object')}"]
             swap = "" if base is None else f" (training with the swap: {_points(base, unguided, 'wrong_object')})"
             wrong += [f"tag_pi0 unguided {_pct(unguided, 'wrong_object')}{swap}",
-                      f"at its most successful guided cell ({best.label}) {_pct(best, 'wrong_object')} "
-                      f"(guidance: {_points(unguided, best, 'wrong_object')})"]
+                      (f"at its most successful guided cell ({best.label}) {_pct(best, 'wrong_object')} "
+                       f"(guidance: {_points(unguided, best, 'wrong_object')})")]
             lines.append(f"- Wrong-object executions: {'; '.join(wrong)}. Paper: TAG reduces them.")
             lines.append("")
     empty = ("Not enough cells yet to compare: each claim needs an unguided tag_pi0 cell and a guided one "

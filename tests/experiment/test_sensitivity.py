@@ -1,9 +1,13 @@
 """The sensitivity check on a tiny random tag_pi0, through the policy's real guided path."""
 
 import pytest
+from policy.helpers import (  # tests/ is on sys.path (rootdir packages)
+    make_policy,
+    preprocess,
+    raw_observation,
+)
 
 from lerobot_tag.experiment.sensitivity import chunk_sensitivity
-from policy.helpers import make_policy, preprocess, raw_observation  # tests/ is on sys.path (rootdir packages)
 
 
 @pytest.fixture
