@@ -78,6 +78,24 @@ def load_cells(results_dir: Path) -> list[dict]:
     return [json.loads(f.read_text()) for f in files]
 
 
+def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:
+    """Keep, per (setting, training prob), only the training seeds evaluated on every cell of that
+    group, so that no comparison sets one seed set against another (seeds differ far more than
+    guidance scales do). Returns (kept, left out)."""
+    def group(c: dict) -> tuple:
+        return c["setting"]["name"], c["counterfactual_prob"]
+
+    def cell(c: dict) -> tuple:
+        return c["guidance_scale"], c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
+
+    seeds: dict[tuple, dict[tuple, set[int]]] = defaultdict(lambda: defaultdict(set))
+    for c in cells:
+        seeds[group(c)][cell(c)].add(c["train_seed"])
+    common = {g: set.intersection(*by_cell.values()) for g, by_cell in seeds.items()}
+    kept = [c for c in cells if c["train_seed"] in common[group(c)]]
+    return kept, [c for c in cells if c["train_seed"] not in common[group(c)]]
+
+
 def pool(cells: list[dict]) -> list[CellStats]:
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for c in cells:
@@ -346,8 +364,19 @@ def settings_section(stats: list[CellStats], train_setting: str | None) -> list[
     return lines + [""]
 
 
+def _left_out_line(left_out: list[dict]) -> list[str]:
+    if not left_out:
+        return []
+    runs = defaultdict(set)
+    for c in left_out:
+        runs[c["run"] if "run" in c else f"prob{c['counterfactual_prob']:g}_seed{c['train_seed']}"].add(
+            c["setting"]["name"])
+    listed = "; ".join(f"{run} on {', '.join(sorted(s))}" for run, s in sorted(runs.items()))
+    return [f"Left out until their seed has every cell of the setting ({len(left_out)} cells): {listed}.", ""]
+
+
 def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
-           train_setting: str | None = "nominal") -> str:
+           train_setting: str | None = "nominal", left_out: list[dict] | None = None) -> str:
     n_cells = len(stats)
     lines = [
         "# Results: TAG on tag_clutter (tiny tag_pi0, CPU)",
@@ -361,6 +390,7 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
         "intervals. `process score` is the mean stage reached (reach: approached 0.5, reached 1) ± a 95%",
         "normal interval. Evaluation seeds are held out from the recording seeds.",
         "",
+        *_left_out_line(left_out or []),
         "## How these numbers were produced",
         "",
         "```bash",
@@ -387,7 +417,8 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
 
 
 def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_path: Path | None = None) -> str:
-    stats = pool(load_cells(results_dir))
+    cells, left_out = matched_seeds(load_cells(results_dir))
+    stats = pool(cells)
     config_path = config_path or results_dir.parent / "config.yaml"
     config_text = config_path.read_text() if config_path.is_file() else None
     images = {}
@@ -402,7 +433,7 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
         import yaml
 
         train_setting = (yaml.safe_load(config_text) or {}).get("train_setting", train_setting)
-    text = render(stats, config_text, images, train_setting)
+    text = render(stats, config_text, images, train_setting, left_out)
     docs_path.parent.mkdir(parents=True, exist_ok=True)
     docs_path.write_text(text)
     print(f"wrote {docs_path} ({len(stats)} cells) and {len(images)} plots under {images_dir}")
