@@ -369,8 +369,7 @@ def _left_out_line(left_out: list[dict]) -> list[str]:
         return []
     runs = defaultdict(set)
     for c in left_out:
-        runs[c["run"] if "run" in c else f"prob{c['counterfactual_prob']:g}_seed{c['train_seed']}"].add(
-            c["setting"]["name"])
+        runs[c["run"]].add(c["setting"]["name"])
     listed = "; ".join(f"{run} on {', '.join(sorted(s))}" for run, s in sorted(runs.items()))
     return [f"Left out until their seed has every cell of the setting ({len(left_out)} cells): {listed}.", ""]
 
