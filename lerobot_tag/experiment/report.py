@@ -371,7 +371,8 @@ def _left_out_line(left_out: list[dict]) -> list[str]:
     for c in left_out:
         runs[c["run"]].add(c["setting"]["name"])
     listed = "; ".join(f"{run} on {', '.join(sorted(s))}" for run, s in sorted(runs.items()))
-    return [f"Left out until their seed has every cell of the setting ({len(left_out)} of the saved cells): {listed}.", ""]
+    return [(f"Left out until their seed has every cell of the setting ({len(left_out)} of the saved cells): "
+             f"{listed}."), ""]
 
 
 def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
