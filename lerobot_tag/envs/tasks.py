@@ -38,6 +38,7 @@ COLORS: dict[str, tuple[float, float, float]] = {
     "cyan": (0.10, 0.80, 0.85),
     "pink": (0.95, 0.50, 0.70),
 }
+PLAIN_TARGET_COLORS = 4
 # Look-alike families: near colours of one hue, plus the same colour in two sizes.
 NEAR_COLORS: dict[str, tuple[str, ...]] = {
     "red": ("orange", "pink"),
@@ -50,7 +51,6 @@ NEAR_COLORS: dict[str, tuple[str, ...]] = {
     "yellow": ("orange", "green"),
 }
 # Cube half sizes (m). Plain tasks use one size; look-alike tasks use two.
-PLAIN_TARGET_COLORS = 4
 SIZES: dict[str, float] = {"small": 0.018, "large": 0.027}
 PLAIN_HALF_SIZE = 0.024
 MAX_HALF_SIZE = max(max(SIZES.values()), PLAIN_HALF_SIZE)
@@ -167,17 +167,22 @@ def instruction(family: str, target: ObjectSpec) -> str:
     return template.format(target=target.phrase)
 
 
+def plain_targets(n_distractors: int) -> tuple[str, ...]:
+    """The colours a plain scene with ``n_distractors`` can name as its target."""
+    return tuple(COLORS)[: min(n_distractors + 1, PLAIN_TARGET_COLORS)]
+
+
 def sample_objects(rng: np.random.Generator, n_distractors: int, lookalike: bool) -> tuple[ObjectSpec, ...]:
     """Target first. Plain: the first ``n_distractors + 1`` colours, the target drawn among the
     first ``PLAIN_TARGET_COLORS`` of them. Look-alike: same colour other size, then near colours,
     then the rest."""
     names = list(COLORS)
     if not lookalike:
-        n = n_distractors + 1
-        if n <= PLAIN_TARGET_COLORS:
+        n, n_targets = n_distractors + 1, len(plain_targets(n_distractors))
+        if n == n_targets:
             picked = rng.permutation(n)  # every colour in the scene can be the target
         else:
-            target = int(rng.integers(PLAIN_TARGET_COLORS))
+            target = int(rng.integers(n_targets))
             others = rng.permutation([i for i in range(n) if i != target])
             picked = np.concatenate([[target], others])
         return tuple(ObjectSpec(names[i], None) for i in picked)

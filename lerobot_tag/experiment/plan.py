@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..envs.tasks import COLORS, PERTURBATIONS, PLAIN_TARGET_COLORS, parse_task
+from ..envs.tasks import COLORS, PERTURBATIONS, parse_task, plain_targets
 
 GUIDANCE_SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 8.0)
 UNCOND_MODES = ("background", "black", "erase", "gray_mask")
@@ -32,7 +32,7 @@ class Setting:
             scene = (f"{self.num_distractors} look-alike distractors (the target's colour in the other size, "
                      f"then near colours); the instruction names a size and any of {len(COLORS)} colours")
         else:
-            targets = ", ".join(list(COLORS)[: min(PLAIN_TARGET_COLORS, self.num_distractors + 1)])
+            targets = ", ".join(plain_targets(self.num_distractors))
             scene = f"{self.num_distractors} distractors in distinct colours; the target is {targets}"
         suite = "" if self.perturbation == "none" else f", `{self.perturbation}` perturbation"
         return f"{self.task}: {scene}{suite}"
