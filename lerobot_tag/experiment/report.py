@@ -78,29 +78,32 @@ def load_cells(results_dir: Path) -> list[dict]:
     return [json.loads(f.read_text()) for f in files]
 
 
+def _cell_key(c: dict) -> tuple:
+    """(setting, training prob, scale, mode) of a result file; w = 1 has no mode."""
+    mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
+    return c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode
+
+
 def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:
     """Keep, per (setting, training prob), only the training seeds evaluated on every cell of that
     group, so that no comparison sets one seed set against another (seeds differ far more than
     guidance scales do). Returns (kept, left out)."""
-    def group(c: dict) -> tuple:
-        return c["setting"]["name"], c["counterfactual_prob"]
-
-    def cell(c: dict) -> tuple:
-        return c["guidance_scale"], c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
-
     seeds: dict[tuple, dict[tuple, set[int]]] = defaultdict(lambda: defaultdict(set))
     for c in cells:
-        seeds[group(c)][cell(c)].add(c["train_seed"])
+        key = _cell_key(c)
+        seeds[key[:2]][key[2:]].add(c["train_seed"])
     common = {g: set.intersection(*by_cell.values()) for g, by_cell in seeds.items()}
-    kept = [c for c in cells if c["train_seed"] in common[group(c)]]
-    return kept, [c for c in cells if c["train_seed"] not in common[group(c)]]
+    kept: list[dict] = []
+    left_out: list[dict] = []
+    for c in cells:
+        (kept if c["train_seed"] in common[_cell_key(c)[:2]] else left_out).append(c)
+    return kept, left_out
 
 
 def pool(cells: list[dict]) -> list[CellStats]:
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for c in cells:
-        mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
-        groups[(c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode)].append(c)
+        groups[_cell_key(c)].append(c)
     out = []
     for (setting, prob, scale, mode), group in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
         episodes = [e for c in group for e in c["episodes"]]
@@ -119,9 +122,17 @@ def pool(cells: list[dict]) -> list[CellStats]:
     return out
 
 
+def _setting_order(setting: str) -> tuple:
+    return setting != "nominal", setting  # nominal first, then by name
+
+
+def _settings(stats: list[CellStats]) -> list[str]:
+    return sorted({s.setting for s in stats}, key=_setting_order)
+
+
 def _sort_key(key: tuple) -> tuple:
     setting, prob, scale, mode = key
-    return (setting != "nominal", setting, -prob, scale, mode or "")
+    return (*_setting_order(setting), -prob, scale, mode or "")
 
 
 def _row(s: CellStats, first: str) -> str:
@@ -142,7 +153,7 @@ def _training_name(prob: float) -> str:
 def grid_tables(stats: list[CellStats]) -> list[str]:
     lines = []
     settings = sorted({s.setting for s in stats if s.scale != 1.0 and sum(
-        t.setting == s.setting and t.scale != 1.0 for t in stats) > 2}, key=lambda n: (n != "nominal", n))
+        t.setting == s.setting and t.scale != 1.0 for t in stats) > 2}, key=_setting_order)
     for setting in settings:
         lines += [f"### Guidance sweep: `{setting}`", "", HEADER.format(first="training, guidance")]
         for s in stats:
@@ -175,7 +186,7 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
             columns.append(key)
     columns.sort(key=lambda k: (-k[0] if k[0] == 0 else 1, k[1]))
     by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
-    settings = sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
+    settings = _settings(stats)
     titles = [_series_label(p, w, m) for p, w, m in columns]
     lines = ["| setting | " + " | ".join(titles) + " |", "|---" * (len(columns) + 1) + "|"]
     for name in settings:
@@ -224,7 +235,7 @@ def comparison(stats: list[CellStats]) -> list[str]:
     """The paper's three claims, checked against these numbers (wording follows the numbers)."""
     lines = []
     tag_probs = sorted({s.prob for s in stats if s.prob > 0})
-    for setting in sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n)):
+    for setting in _settings(stats):
         for prob in tag_probs:
             cells = [s for s in stats if s.setting == setting and s.prob == prob]
             unguided = next((s for s in cells if s.scale == 1.0), None)
@@ -280,7 +291,7 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = [n for n in sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
+    settings = [n for n in _settings(stats)
                 if sum(s.setting == n and s.scale != 1.0 for s in stats) > 2]
     if not settings:
         return False
@@ -318,7 +329,7 @@ def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n))
+    settings = _settings(stats)
     series = sorted({(s.prob, s.scale, s.mode) for s in stats if s.scale == 1.0 or s.mode == mode},
                     key=lambda k: (k[0] != 0, k[1]))
     if len(settings) < 2 or not series:
@@ -358,7 +369,7 @@ def _runs_line(stats: list[CellStats]) -> str:
 def settings_section(stats: list[CellStats], train_setting: str | None) -> list[str]:
     """What each evaluated setting is, and which one the training demonstrations come from."""
     lines = ["### Settings", "", "| setting | scenes |", "|---|---|"]
-    for name in sorted({s.setting for s in stats}, key=lambda n: (n != "nominal", n)):
+    for name in _settings(stats):
         note = " (the training distribution)" if name == train_setting else ""
         lines.append(f"| `{name}` | {parse_setting(name).description}{note} |")
     return lines + [""]
