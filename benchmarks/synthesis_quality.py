@@ -1,7 +1,8 @@
 """Synthesis quality against exact counterfactuals.
 
 Input: any LeRobotDataset whose cameras have exact ``_erased`` and ``_target_mask`` streams, e.g. one
-recorded from the MuJoCo env (``lerobot-tag-record --env.task=pick_place --root=data/tag_pp``), or
+recorded from the MuJoCo env with the streams as features
+(``lerobot-tag-record --env.task=pick_place --stream_storage=image --root=data/tag_pp``), or
 ``--toy=true`` for a drawn one.
 
 1. Inpainting backends given the true masks (dilated like the pipeline does): PSNR and SSIM of the
@@ -107,7 +108,8 @@ def load_reference(cfg: BenchConfig):
     if not cams or missing:
         sys.exit(
             f"{cfg.dataset.root}: cameras {missing or '(none)'} lack exact _erased/_target_mask streams; "
-            "record the dataset with lerobot-tag-record (counterfactual streams on) or use --toy=true."
+            "record the dataset with lerobot-tag-record --stream_storage=image (counterfactual streams as "
+            "features) or use --toy=true."
         )
     episodes = cfg.dataset.episodes or list(range(min(cfg.max_episodes, ds.meta.total_episodes)))
     samples = []

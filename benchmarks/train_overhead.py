@@ -7,10 +7,10 @@ pieces, as ``lerobot-train`` does: ``LeRobotDataset`` with the policy's delta ti
 ``DataLoader`` with one worker, the policy's pre-processor, forward, backward, AdamW step.
 
 - ``pi0``: counterfactual_prob 0 on the dataset a pi0 user records (cameras only).
-- ``tag_pi0``: counterfactual_prob 0.1 on the same demonstrations with the ``front_erased`` stream
-  stored as PNG images (``lerobot-tag-record``'s default).
-- ``tag_pi0 (video stream)``: the same with the stream stored as AV1 video
-  (``--stream_storage=video``): LeRobot then seeks and decodes it for every sample, swapped or not.
+- ``tag_pi0``: counterfactual_prob 0.1 on the same demonstrations with the ``front_erased`` stream in
+  the dataset's frame store (``lerobot-tag-record``'s default): only swapped samples read it.
+- ``tag_pi0 (image feature)`` / ``(video feature)``: the stream as a LeRobot feature, PNG or AV1
+  (``--stream_storage=image|video``): LeRobot decodes it for every sample, swapped or not.
 
 Arms alternate (ABAB...) so that load from other jobs hits both alike; the table reports the median
 steps/s of each arm and their ratio. Prints a table and a JSON line.
@@ -29,8 +29,9 @@ from pathlib import Path
 import torch
 
 # arm -> (dataset, counterfactual_prob); dataset -> how its erased stream is stored (None: absent)
-ARMS = {"pi0": ("cameras", 0.0), "tag_pi0": ("erased_image", 0.1), "tag_pi0 (video stream)": ("erased_video", 0.1)}
-STORAGE = {"cameras": None, "erased_image": "image", "erased_video": "video"}
+ARMS = {"pi0": ("cameras", 0.0), "tag_pi0": ("erased_sidecar", 0.1),
+        "tag_pi0 (image feature)": ("erased_image", 0.1), "tag_pi0 (video feature)": ("erased_video", 0.1)}
+STORAGE = {"cameras": None, "erased_sidecar": "sidecar", "erased_image": "image", "erased_video": "video"}
 
 
 def record(root: Path, storage: str | None, episodes: int) -> None:
@@ -65,7 +66,7 @@ def make_training(root: Path, prob: float, batch_size: int):
     dataset = LeRobotDataset(meta.repo_id, root=root, delta_timestamps=resolve_delta_timestamps(cfg, meta))
     torch.manual_seed(0)
     policy = TAGPI0Policy(cfg)
-    pre, _ = make_tag_pi0_pre_post_processors(cfg, dataset_stats=meta.stats)
+    pre, _ = make_tag_pi0_pre_post_processors(cfg, dataset_stats=meta.stats, frames_root=str(root))
     loader = torch.utils.data.DataLoader(
         dataset, batch_size=batch_size, shuffle=True, num_workers=1, drop_last=True, persistent_workers=True
     )
@@ -135,8 +136,9 @@ def main() -> None:
     for name, (kind, prob) in ARMS.items():
         print(f"| {name} (prob {prob:g}) | {kind} | {load_ms[kind]:.2f} | {med[name]:.2f} | "
               f"{med['pi0'] / med[name]:.3f}x |")
-    print(f"\noverhead of tag_pi0 training: {100 * overhead:+.1f}% (goal: under 5%); with the stream as "
-          f"video: {100 * (med['pi0'] / med['tag_pi0 (video stream)'] - 1):+.1f}%")
+    features = {name: f"{100 * (med['pi0'] / med[name] - 1):+.1f}%" for name in ARMS if "feature" in name}
+    print(f"\noverhead of tag_pi0 training: {100 * overhead:+.1f}% (goal: under 5%); with the stream as a "
+          f"LeRobot feature: {features}")
     print(json.dumps({"benchmark": "train_overhead", "batch_size": args.batch_size, "steps_per_s": runs,
                       "median_steps_per_s": med, "loading_ms_per_sample": load_ms, "overhead": overhead, "threads": torch.get_num_threads()}))
 

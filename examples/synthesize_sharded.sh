@@ -23,7 +23,10 @@ roots=$(for i in $(seq 0 $((SHARDS - 1))); do printf "'data/%s_tag_shard%d'," "$
 lerobot-edit-dataset --new_repo_id="${DATASET}_tag" --new_root="data/${NAME}_tag" \
   --operation.type=merge --operation.repo_ids="[${repo_ids%,}]" --operation.roots="[${roots%,}]"
 
-# 3. One report for the merged dataset (episode indices shifted like the merge).
+# 3. For training: the streams into the frame store, read only for swapped samples (docs/policy.md).
+lerobot-tag-sidecar --repo_id="${DATASET}_tag" --root="data/${NAME}_tag" --output_root="data/${NAME}_tag_train"
+
+# 4. One report for the merged dataset (episode indices shifted like the merge).
 python - "$SHARDS" "$NAME" <<'PY'
 import json, sys
 from lerobot_tag.synthesis.report import merge_run_reports

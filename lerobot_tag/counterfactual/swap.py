@@ -8,20 +8,27 @@ The swap only happens on training samples, i.e. transitions that carry a ground-
 observation at inference (``lerobot-eval``, a robot) has none, so it passes unchanged even if an env
 provides ``_erased`` streams for ``uncond_mode=erase``. On training samples the counterfactual streams
 are dropped after the swap, so they are not moved to the device.
+
+The erased frames come from the batch when the dataset stores them as features, or else from the
+dataset's counterfactual frame store (:mod:`.frame_store`), which is read only for the swapped
+samples: that keeps the calibration's loading cost at about a tenth of a decoded stream.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import torch
-
 from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.lerobot_types import EnvTransition, TransitionKey
 from lerobot.processor import ProcessorStep, ProcessorStepRegistry
+from lerobot.utils.constants import OBS_STATE
 
 from .. import naming
+from . import frame_store
+from .frame_store import FrameStore
 
 COUNTERFACTUAL_SWAP_STEP = "tag_counterfactual_swap"
 # Complementary-data key with the (B,) bool mask of swapped samples, for logging and tests.
@@ -36,10 +43,16 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
     Attributes:
         prob: per-sample swap probability (the paper uses 0.1).
         guided_cameras: full camera keys to swap; empty means every camera whose name has no ``wrist``.
+        frames_root: the dataset root whose frame store to read when the batch carries no ``_erased``
+            stream. None: the dataset that ``make_policy`` built the policy for (see
+            :func:`.frame_store.register_training_root`). Not saved: a loaded pipeline reads the store of
+            the dataset it is trained on now.
     """
 
     prob: float = 0.1
     guided_cameras: list[str] = field(default_factory=list)
+    frames_root: str | None = None
+    _store: FrameStore | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
         if not 0.0 <= self.prob <= 1.0:
@@ -61,20 +74,16 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
                     "counterfactual training found no guided camera (every camera is a wrist camera); "
                     "set --policy.guided_cameras or --policy.counterfactual_prob=0."
                 )
-            missing = [naming.erased_key(c) for c in cameras if naming.erased_key(c) not in observation]
-            if missing:
-                raise ValueError(
-                    f"counterfactual training needs the target-erased streams {missing}, which this dataset "
-                    "lacks. Record the dataset with lerobot-tag-record (simulation) or add them with "
-                    "lerobot-tag-synthesize (real data), or train without calibration: "
-                    "--policy.counterfactual_prob=0."
-                )
             batch_size = observation[cameras[0]].shape[0]
             swapped = torch.rand(batch_size) < self.prob
-            for cam in cameras:
+            in_batch = [c for c in cameras if naming.erased_key(c) in observation]
+            for cam in in_batch:
                 real, erased = observation[cam], observation[naming.erased_key(cam)]
                 where = swapped.to(real.device).view(-1, *([1] * (real.ndim - 1)))
                 observation[cam] = torch.where(where, erased.to(real.dtype), real)
+            stored = [c for c in cameras if c not in in_batch]
+            if stored:
+                self._swap_from_store(observation, stored, swapped, transition)
         for key in [k for k in observation if naming.is_counterfactual_key(k)]:
             del observation[key]
         new_transition = dict(transition)
@@ -84,6 +93,50 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             complementary[SWAPPED_KEY] = swapped
             new_transition[TransitionKey.COMPLEMENTARY_DATA] = complementary
         return new_transition
+
+    def _store_for(self, cameras: list[str]) -> FrameStore:
+        root = self.frames_root or frame_store.training_root()
+        missing = [naming.erased_key(c) for c in cameras]
+        if root is not None and (self._store is None or self._store.root != Path(root)):
+            self._store = FrameStore(root) if frame_store.has_store(root) else None
+        store = self._store if root is not None else None
+        if store is None or any(k not in store for k in missing):
+            where = f"the frame store of {root}" if root is not None else "a frame store (no dataset root is known)"
+            raise ValueError(
+                f"counterfactual training needs the target-erased streams {missing}, which neither the batch "
+                f"nor {where} holds. Record the dataset with lerobot-tag-record (simulation) or add them with "
+                "lerobot-tag-synthesize (real data), or train without calibration: "
+                "--policy.counterfactual_prob=0."
+            )
+        return store
+
+    def _swap_from_store(self, observation: dict, cameras: list[str], swapped: torch.Tensor,
+                         transition: EnvTransition) -> None:
+        store = self._store_for(cameras)
+        if not swapped.any():
+            return
+        complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
+        if "index" not in complementary or "episode_index" not in complementary:
+            raise ValueError(
+                "swapping in stored erased frames needs each sample's dataset 'index' and 'episode_index' "
+                "(LeRobotDataset items carry both); keep them in the training batch."
+            )
+        rows = swapped.nonzero().flatten()
+        episodes = torch.as_tensor(complementary["episode_index"]).flatten()[rows].tolist()
+        indices = torch.as_tensor(complementary["index"]).flatten()[rows].tolist()
+        states = observation.get(OBS_STATE)
+        states = None if states is None else states[rows]
+        for cam in cameras:
+            frames = store.read(naming.erased_key(cam), episodes, indices, states=states)
+            real = observation[cam]
+            if frames.shape[1:] != real.shape[1:]:
+                raise ValueError(
+                    f"stored {naming.erased_key(cam)} frames have shape {tuple(frames.shape[1:])}, the camera "
+                    f"{tuple(real.shape[1:])}; store the streams at the camera's resolution."
+                )
+            real = real.clone()
+            real[rows.to(real.device)] = frames.to(device=real.device, dtype=real.dtype)
+            observation[cam] = real
 
     def get_config(self) -> dict[str, Any]:
         return {"prob": self.prob, "guided_cameras": list(self.guided_cameras)}

@@ -3,8 +3,10 @@
     lerobot-tag-record --env.task=reach --num_episodes=100 --root=data/tag_reach
 
 Writes through LeRobot's own API (``LeRobotDataset.create`` / ``add_frame`` / ``save_episode`` /
-``finalize``): cameras and their ``_erased`` / ``_background`` streams as videos, ``_target_mask``
-as images, the instruction as the frame's task, stats computed by LeRobot. Episode ``i`` uses seed
+``finalize``): cameras as videos, the instruction as the frame's task, stats computed by LeRobot. The
+``_erased`` / ``_background`` / ``_target_mask`` streams go to the dataset's counterfactual frame store
+by default (read only for swapped samples), or with ``--stream_storage=image|video`` into LeRobot
+features. Episode ``i`` uses seed
 ``seed + i``, so ``--resume=true`` continues an interrupted run with the same episodes it would
 have recorded. The recorded action is the expert's clean action; the executed one carries DART
 noise. Failed expert episodes are dropped (and their seeds skipped) unless ``--keep_failures``.
@@ -22,12 +24,13 @@ from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 from tqdm import tqdm
 
 from .. import naming
+from ..counterfactual.frame_store import FrameStoreWriter
 from .configs import TagClutterEnvConfig
 
 logger = logging.getLogger(__name__)
 STATE_NAMES = ["x", "y", "z", "gripper_opening"]
 ACTION_NAMES = ["dx", "dy", "dz", "grip"]
-STREAM_STORAGES = ("image", "video")
+STREAM_STORAGES = ("sidecar", "image", "video")
 
 
 @dataclass
@@ -41,11 +44,12 @@ class RecordConfig:
     # Record every counterfactual stream (erased, background, target mask) of --env.stream_cameras.
     # False: record what the --env.erased / --env.background / --env.target_mask flags say.
     counterfactual: bool = True
-    # How the erased and background streams are stored. LeRobot decodes every stored stream for
-    # every training sample, whether or not the swap uses it: "image" (PNG) frames decode in
-    # microseconds at these sizes, "video" (AV1, like the cameras) is smaller on disk but a seek and
-    # decode per sample. Target masks are always PNG (exact).
-    stream_storage: str = "image"
+    # How the counterfactual streams are stored. "sidecar": PNG frames in the dataset's
+    # counterfactual frame store (lerobot_tag.counterfactual.frame_store), which the swap step reads
+    # only for the samples it swaps. "image" / "video": LeRobot features (PNG / AV1 like the cameras),
+    # which LeRobot's reader decodes for every sample, swapped or not (image: once per row of the
+    # action chunk). Target masks are PNG in every case (exact).
+    stream_storage: str = "sidecar"
     keep_failures: bool = False
     max_attempts_factor: float = 1.5  # give up after num_episodes * factor seeds
     resume: bool = False
@@ -72,9 +76,9 @@ class RecordConfig:
             self.env.__post_init__()  # refresh features with the streams
 
 
-def dataset_features(env_cfg: TagClutterEnvConfig, stream_storage: str = "image") -> dict:
+def dataset_features(env_cfg: TagClutterEnvConfig, stream_storage: str = "sidecar") -> dict:
     """LeRobot dataset features for the env: cameras as video, erased/background streams as
-    ``stream_storage`` ("image" or "video"), masks as images."""
+    ``stream_storage`` ("image" or "video"), masks as images; with "sidecar" no stream is a feature."""
     size = env_cfg.image_size
     feats: dict[str, dict] = {
         OBS_STATE: {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": STATE_NAMES},
@@ -84,6 +88,8 @@ def dataset_features(env_cfg: TagClutterEnvConfig, stream_storage: str = "image"
         parsed = naming.parse_stream_key(key)
         if parsed is None:
             dtype = "video"
+        elif stream_storage == "sidecar":
+            continue
         else:
             dtype = "image" if parsed[1] is naming.Stream.TARGET_MASK else stream_storage
         feats[f"{OBS_IMAGES}.{key}"] = {
@@ -92,6 +98,14 @@ def dataset_features(env_cfg: TagClutterEnvConfig, stream_storage: str = "image"
             "names": ["height", "width", "channels"],
         }
     return feats
+
+
+def sidecar_streams(env_cfg: TagClutterEnvConfig, stream_storage: str) -> dict[str, tuple[int, int, int]]:
+    """Full key -> (H, W, 3) of the streams that go to the frame store (all of them with "sidecar")."""
+    if stream_storage != "sidecar":
+        return {}
+    size = env_cfg.image_size
+    return {f"{OBS_IMAGES}.{k}": (size, size, 3) for k in env_cfg.pixel_keys if naming.is_counterfactual_key(k)}
 
 
 def _open_dataset(cfg: RecordConfig, features: dict) -> LeRobotDataset:
@@ -134,6 +148,8 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
 
     features = dataset_features(cfg.env, cfg.stream_storage)
     ds = _open_dataset(cfg, features)
+    stored = sidecar_streams(cfg.env, cfg.stream_storage)
+    writer = FrameStoreWriter(ds.root, stored) if stored else None
     done = ds.meta.total_episodes
     # Resume from the next unused seed, recorded in the dataset so failures stay skipped.
     attempt = _next_seed_offset(ds) if cfg.resume else 0
@@ -150,7 +166,7 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
 
                 def keep(obs, clean, _info, _last, frames=frames):
                     frame = {OBS_STATE: obs["agent_pos"], ACTION: clean, "task": env.task_description}
-                    for k in image_keys:
+                    for k in [*image_keys, *stored]:
                         frame[k] = obs["pixels"][k.removeprefix(f"{OBS_IMAGES}.")]
                     frames.append(frame)
 
@@ -159,6 +175,10 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
                     failures += 1
                     bar.set_postfix(failures=failures)
                     continue
+                if writer is not None:  # before save_episode: a cut-off episode is recorded again
+                    writer.write_episode(ds.meta.total_episodes, ds.meta.total_frames,
+                                         {k: [f.pop(k) for f in frames] for k in stored},
+                                         states=[f[OBS_STATE] for f in frames])
                 for frame in frames:
                     ds.add_frame(frame)
                 ds.save_episode(parallel_encoding=False)

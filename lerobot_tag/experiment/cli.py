@@ -48,7 +48,7 @@ class ExperimentConfig:
     image_size: int = 64
     num_episodes: int = 1000
     noise_std: float = 0.3
-    stream_storage: str = "image"  # how the recorder stores the erased stream (image | video)
+    stream_storage: str = "sidecar"  # how the recorder stores the erased stream (sidecar | image | video)
     record_seed: int = 0
     seeds: list[int] = field(default_factory=lambda: [1, 2, 3])
     counterfactual_probs: list[float] = field(default_factory=lambda: [0.1, 0.0])

@@ -35,7 +35,7 @@ def dataset_ready(root: Path) -> bool:
 
 
 def record(root: Path, repo_id: str, env_args: list[str], num_episodes: int, noise_std: float, seed: int,
-           log: Path, stream_storage: str = "image") -> None:
+           log: Path, stream_storage: str = "sidecar") -> None:
     """Scripted-expert demonstrations with the ``_erased`` stream of the front camera (what tag_pi0's
     swap step reads; every stored video is decoded for every sample, so nothing more is stored)."""
     if dataset_ready(root):

@@ -6,6 +6,7 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
+from lerobot_tag.counterfactual.frame_store import FrameStore
 from lerobot_tag.envs.configs import TagClutterEnvConfig
 from lerobot_tag.envs.record import RecordConfig, record
 
@@ -22,10 +23,10 @@ def _cfg(root, n, **kw):
 
 def test_record_then_resume_loads_with_every_stream(tmp_path):
     root = tmp_path / "ds"
-    record(_cfg(root, 2))
+    record(_cfg(root, 2, stream_storage="image"))
     with pytest.raises(FileExistsError, match="--resume=true"):
-        record(_cfg(root, 3))
-    record(_cfg(root, 3, resume=True))
+        record(_cfg(root, 3, stream_storage="image"))
+    record(_cfg(root, 3, resume=True, stream_storage="image"))
 
     ds = LeRobotDataset("local/tag_test", root=root)
     assert ds.num_episodes == 3
@@ -38,7 +39,7 @@ def test_record_then_resume_loads_with_every_stream(tmp_path):
         assert key in ds.meta.stats, key
     for c in cams:
         assert ds.meta.features[naming.target_mask_key(naming.camera_key(c))]["dtype"] == "image"
-        # Counterfactual streams are PNG by default (decoded for every sample, so cheap), cameras video.
+        # With --stream_storage=image the counterfactual streams are PNG features, cameras video.
         assert ds.meta.features[naming.erased_key(naming.camera_key(c))]["dtype"] == "image"
         assert ds.meta.features[naming.background_key(naming.camera_key(c))]["dtype"] == "image"
         assert naming.camera_key(c) in ds.meta.video_keys
@@ -55,6 +56,36 @@ def test_record_then_resume_loads_with_every_stream(tmp_path):
     tasks = [ds[int(i)]["task"] for i in ds.meta.episodes["dataset_from_index"]]
     starts = [ds[int(i)]["observation.state"].numpy() for i in ds.meta.episodes["dataset_from_index"]]
     assert len({tuple(np.round(s, 5)) for s in starts}) == 3, tasks
+
+
+def test_sidecar_store_holds_the_frames_the_features_would(tmp_path):
+    """The default storage keeps the streams out of LeRobot's features, in the frame store, keyed so
+    that every (episode, index) of the dataset reads back exactly the frame an image feature holds,
+    across a resumed recording too."""
+    features_root, store_root = tmp_path / "features", tmp_path / "store"
+    record(_cfg(features_root, 3, stream_storage="image"))
+    record(_cfg(store_root, 2))
+    record(_cfg(store_root, 3, resume=True))
+    with pytest.raises(ValueError, match="--stream_storage"):
+        record(_cfg(store_root, 4, resume=True, stream_storage="image"))  # would mix storages
+
+    ref = LeRobotDataset("local/tag_test", root=features_root)
+    ds = LeRobotDataset("local/tag_test", root=store_root)
+    assert not any(naming.is_counterfactual_key(k) for k in ds.meta.features)
+    store = FrameStore(store_root)
+    keys = [naming.stream_key(naming.camera_key(c), s) for c in ("front", "wrist") for s in naming.Stream]
+    assert sorted(store.shapes) == sorted(keys) and store.shapes[keys[0]] == [48, 48, 3]
+    episodes = ds.hf_dataset["episode_index"][:]
+    assert ds.num_frames == ref.num_frames and ds.num_episodes == 3
+    for key in keys:
+        expected = torch.stack([ref[i][key] for i in range(ref.num_frames)])
+        got = store.read(key, [int(e) for e in episodes], list(range(ds.num_frames)),
+                         states=torch.stack(ds.hf_dataset["observation.state"][:]))
+        assert torch.equal(got, expected), key
+    with pytest.raises(ValueError, match="different state"):
+        store.read(keys[0], [0], [0], states=torch.full((1, 4), 9.0))
+    with pytest.raises(ValueError, match="Record or synthesize the streams again"):
+        store.read(keys[0], [0], [ds.num_frames - 1])  # an index of another episode
 
 
 def test_bad_record_config_names_the_fix(tmp_path):

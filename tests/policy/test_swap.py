@@ -2,11 +2,16 @@
 
 import pytest
 import torch
-
 from lerobot.processor import ProcessorStepRegistry
 
 from lerobot_tag import naming
-from lerobot_tag.counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, CounterfactualSwapProcessorStep
+from lerobot_tag.counterfactual import (
+    COUNTERFACTUAL_SWAP_STEP,
+    SWAPPED_KEY,
+    CounterfactualSwapProcessorStep,
+    frame_store,
+)
+from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
 
 from .helpers import FRONT, WRIST, make_config, raw_observation
@@ -65,3 +70,60 @@ def test_step_is_registered_and_saved_with_the_pipeline(tmp_path):
     assert len(steps) == 1 and steps[0].prob == 0.3 and steps[0].guided_cameras == [FRONT]
     with pytest.raises(ValueError, match="wrist"):
         CounterfactualSwapProcessorStep(guided_cameras=[WRIST])
+
+
+def _store_batch(tmp_path, n=400, episodes=4):
+    """A training batch without ``_erased`` and a frame store of the same samples (shuffled, as a loader
+    delivers them), with the erased frames quantised to uint8 as PNG stores them."""
+    batch = training_batch(n)
+    erased = (batch.pop(naming.erased_key(FRONT)) * 255).round().to(torch.uint8)
+    per = n // episodes
+    writer = FrameStoreWriter(tmp_path, {naming.erased_key(FRONT): (64, 64, 3)})
+    for ep in range(episodes):
+        rows = range(ep * per, (ep + 1) * per)
+        writer.write_episode(ep, ep * per, {naming.erased_key(FRONT): [erased[i].permute(1, 2, 0).numpy() for i in rows]},
+                             states=[batch["observation.state"][i].numpy() for i in rows])
+    order = torch.randperm(n, generator=torch.Generator().manual_seed(1))
+    batch = {k: (v[order] if torch.is_tensor(v) else v) for k, v in batch.items()}
+    batch["index"] = order.clone()
+    batch["episode_index"] = order // per
+    return batch, erased[order].float() / 255
+
+
+def test_swap_reads_the_frame_store_only_for_swapped_samples(tmp_path, monkeypatch):
+    batch, erased = _store_batch(tmp_path)
+    reads = []
+    original = FrameStore.read
+    monkeypatch.setattr(FrameStore, "read", lambda self, key, eps, idx, states=None: reads.append(len(idx))
+                        or original(self, key, eps, idx, states))
+    torch.manual_seed(0)
+    pre, _ = make_tag_pi0_pre_post_processors(make_config(), frames_root=str(tmp_path))
+    out = pre(dict(batch))
+    swapped = out[SWAPPED_KEY]
+    assert 20 < swapped.sum() < 60 and reads == [int(swapped.sum())]  # only the swapped samples are read
+    assert torch.equal(out[FRONT][swapped], erased[swapped])  # each sample got its own frame
+    assert torch.equal(out[FRONT][~swapped], batch[FRONT][~swapped])
+    assert torch.equal(out[WRIST], batch[WRIST])
+
+
+def test_swap_finds_the_store_of_the_dataset_make_policy_was_given(tmp_path):
+    """A pipeline loaded from a checkpoint carries no dataset path; the policy built for the dataset
+    tells the swap step where its store is."""
+    batch, erased = _store_batch(tmp_path)
+    pre, _ = make_tag_pi0_pre_post_processors(make_config(counterfactual_prob=1.0))
+    frame_store.register_training_root(None)
+    with pytest.raises(ValueError, match="no dataset root is known"):
+        pre(dict(batch))
+    frame_store.register_training_root(tmp_path)
+    try:
+        out = pre(dict(batch))
+    finally:
+        frame_store.register_training_root(None)
+    assert torch.equal(out[FRONT], erased)
+    batch["observation.state"] = batch["observation.state"] + 1  # the store of another dataset
+    frame_store.register_training_root(tmp_path)
+    try:
+        with pytest.raises(ValueError, match="different state"):
+            pre(dict(batch))
+    finally:
+        frame_store.register_training_root(None)

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -41,8 +42,10 @@ def run_train(dataset_root: Path, output_dir: Path, *extra: str) -> subprocess.C
     return subprocess.run(args, capture_output=True, text=True, env=env, timeout=600, cwd=output_dir.parent)
 
 
-def test_lerobot_train_runs_tag_pi0_and_its_checkpoint_loads(tmp_path):
-    root = write_dataset(tmp_path / "data")
+@pytest.mark.parametrize("erased_storage", ["image", "sidecar"])
+def test_lerobot_train_runs_tag_pi0_and_its_checkpoint_loads(tmp_path, erased_storage):
+    """The erased stream as a LeRobot feature or in the frame store, which make_policy's dataset points at."""
+    root = write_dataset(tmp_path / "data", erased_storage=erased_storage)
     result = run_train(root, tmp_path / "out", "--policy.counterfactual_prob=0.5")
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     ckpt = tmp_path / "out" / "checkpoints" / "000003" / "pretrained_model"

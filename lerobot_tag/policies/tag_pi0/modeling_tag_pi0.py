@@ -35,6 +35,7 @@ from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 from lerobot.utils.import_utils import require_package
 
+from ...counterfactual import frame_store
 from .configuration_tag_pi0 import TAGPI0Config
 from .guidance import residual_norm, tag_velocity
 from .model_sizes import ModelSize
@@ -246,6 +247,11 @@ class TAGPI0Policy(PI0Policy):
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         self.config = config
+        dataset_meta = getattr(config, "_runtime_dataset_meta", None)  # set by LeRobot's make_policy
+        if dataset_meta is not None:
+            # The swap step reads this dataset's counterfactual frame store, even in a pipeline loaded
+            # from a checkpoint trained on another dataset.
+            frame_store.register_training_root(dataset_meta.root)
         self._uncond_source = UncondImageSource(config)
         # (mode, camera) -> (the uncond image, its SigLIP embedding), for the static modes.
         self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}

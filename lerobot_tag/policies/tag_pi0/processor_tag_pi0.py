@@ -45,10 +45,13 @@ class TAGTokenizerProcessorStep(TokenizerProcessorStep):
 def make_tag_pi0_pre_post_processors(
     config: TAGPI0Config,
     dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+    frames_root: str | None = None,
 ) -> tuple[
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
+    """pi0's pipelines with the swap step; ``frames_root`` names the dataset whose counterfactual frame
+    store the swap reads (default: the one ``make_policy`` built the policy for)."""
     relative_step = RelativeActionsProcessorStep(
         enabled=config.use_relative_actions,
         exclude_joints=getattr(config, "relative_exclude_joints", []),
@@ -59,7 +62,9 @@ def make_tag_pi0_pre_post_processors(
     input_steps: list[ProcessorStep] = [
         steps.rename_observations,
         steps.add_batch_dim,
-        CounterfactualSwapProcessorStep(prob=config.counterfactual_prob, guided_cameras=guided),
+        CounterfactualSwapProcessorStep(
+            prob=config.counterfactual_prob, guided_cameras=guided, frames_root=frames_root
+        ),
         Pi0NewLineProcessor(),
         TAGTokenizerProcessorStep(
             tokenizer_name=config.resolved_tokenizer_name,
