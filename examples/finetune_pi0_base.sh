@@ -8,9 +8,17 @@ CAMERA=${CAMERA:-front}                     # the main camera (the wrist camera 
 lerobot-tag-synthesize --dataset.repo_id="$DATASET" --output.root="data/${DATASET##*/}_tag" \
   --output.repo_id="${DATASET}_tag" --cameras="$CAMERA"
 
-# 2. Fine-tune pi0_base as tag_pi0: pi0's weights load unchanged; 10% of samples see erased frames.
-lerobot-train --policy.type=tag_pi0 --policy.pretrained_path=lerobot/pi0_base \
-  --dataset.repo_id="${DATASET}_tag" --dataset.root="data/${DATASET##*/}_tag" \
+# 2. The streams into the dataset's frame store: the swap step reads only the frames it swaps in.
+lerobot-tag-sidecar --repo_id="${DATASET}_tag" --root="data/${DATASET##*/}_tag" \
+  --output_root="data/${DATASET##*/}_tag_train"
+
+# 3. pi0_base as a tag_pi0 checkpoint with tag_pi0's processors: lerobot-train uses the processors
+#    saved beside the weights it starts from, and pi0's have no counterfactual swap step.
+python -m lerobot_tag.policies.tag_pi0.convert --pretrained_path=lerobot/pi0_base --output_dir=checkpoints/tag_pi0_base
+
+# 4. Fine-tune: pi0's weights load unchanged; 10% of samples see erased frames.
+lerobot-train --policy.path=checkpoints/tag_pi0_base \
+  --dataset.repo_id="${DATASET}_tag" --dataset.root="data/${DATASET##*/}_tag_train" \
   --policy.counterfactual_prob=0.1 --policy.guided_cameras="[$CAMERA]" \
   --policy.dtype=bfloat16 --policy.gradient_checkpointing=true \
   --batch_size=32 --steps=30000 --policy.repo_id="${DATASET}_tag_pi0" --policy.push_to_hub=true

@@ -36,20 +36,6 @@ EPISODES_PER_CHUNK = 1000
 # A frame's state must match the sample's within this (float32 round trip).
 STATE_ATOL = 1e-5
 
-_training_root: Path | None = None
-
-
-def register_training_root(root: str | Path | None) -> None:
-    """Remember the dataset being trained on; ``TAGPI0Policy`` calls this when LeRobot's ``make_policy``
-    builds it from a dataset, so a swap step loaded from any checkpoint reads this dataset's store."""
-    global _training_root
-    _training_root = None if root is None else Path(root)
-
-
-def training_root() -> Path | None:
-    return _training_root
-
-
 def store_dir(root: str | Path) -> Path:
     return Path(root) / STORE_DIR
 

@@ -27,7 +27,7 @@ from lerobot.processor import ProcessorStep, ProcessorStepRegistry
 from lerobot.utils.constants import OBS_STATE
 
 from .. import naming
-from . import frame_store
+from . import frame_store, training_context
 from .frame_store import FrameStore
 
 COUNTERFACTUAL_SWAP_STEP = "tag_counterfactual_swap"
@@ -44,9 +44,11 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         prob: per-sample swap probability (the paper uses 0.1).
         guided_cameras: full camera keys to swap; empty means every camera whose name has no ``wrist``.
         frames_root: the dataset root whose frame store to read when the batch carries no ``_erased``
-            stream. None: the dataset that ``make_policy`` built the policy for (see
-            :func:`.frame_store.register_training_root`). Not saved: a loaded pipeline reads the store of
-            the dataset it is trained on now.
+            stream. Not saved: a loaded pipeline reads the store of the dataset it is trained on now.
+
+    While ``lerobot-train`` trains a tag_pi0 policy, the run's own probability, cameras and dataset
+    (:mod:`.training_context`) take precedence over these fields, which a loaded step holds from the
+    run that saved it.
     """
 
     prob: float = 0.1
@@ -66,16 +68,19 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         if transition.get(TransitionKey.ACTION) is None or not observation:
             return transition  # inference: never swap
         observation = dict(observation)
-        cameras = self.guided_cameras or naming.default_guided_cameras(observation)
+        context = training_context.current()
+        prob = self.prob if context is None else context.counterfactual_prob
+        guided = self.guided_cameras if context is None else list(context.guided_cameras)
+        cameras = guided or naming.default_guided_cameras(observation)
         swapped = None
-        if self.prob > 0:
+        if prob > 0:
             if not cameras:
                 raise ValueError(
                     "counterfactual training found no guided camera (every camera is a wrist camera); "
                     "set --policy.guided_cameras or --policy.counterfactual_prob=0."
                 )
             batch_size = observation[cameras[0]].shape[0]
-            swapped = torch.rand(batch_size) < self.prob
+            swapped = torch.rand(batch_size) < prob
             in_batch = [c for c in cameras if naming.erased_key(c) in observation]
             for cam in in_batch:
                 real, erased = observation[cam], observation[naming.erased_key(cam)]
@@ -83,7 +88,7 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
                 observation[cam] = torch.where(where, erased.to(real.dtype), real)
             stored = [c for c in cameras if c not in in_batch]
             if stored:
-                self._swap_from_store(observation, stored, swapped, transition)
+                self._swap_from_store(observation, stored, swapped, transition, context)
         for key in [k for k in observation if naming.is_counterfactual_key(k)]:
             del observation[key]
         new_transition = dict(transition)
@@ -94,8 +99,8 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             new_transition[TransitionKey.COMPLEMENTARY_DATA] = complementary
         return new_transition
 
-    def _store_for(self, cameras: list[str]) -> FrameStore:
-        root = self.frames_root or frame_store.training_root()
+    def _store_for(self, cameras: list[str], context: training_context.TrainingContext | None) -> FrameStore:
+        root = context.dataset_root if context is not None else self.frames_root
         missing = [naming.erased_key(c) for c in cameras]
         if root is not None and (self._store is None or self._store.root != Path(root)):
             self._store = FrameStore(root) if frame_store.has_store(root) else None
@@ -111,8 +116,8 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         return store
 
     def _swap_from_store(self, observation: dict, cameras: list[str], swapped: torch.Tensor,
-                         transition: EnvTransition) -> None:
-        store = self._store_for(cameras)
+                         transition: EnvTransition, context: training_context.TrainingContext | None) -> None:
+        store = self._store_for(cameras, context)
         if not swapped.any():
             return
         complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-import torch
+from pathlib import Path
 
+import torch
 from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.policies.pi0.configuration_pi0 import PI0Config
+from safetensors.torch import save_file
 
 from lerobot_tag import naming
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
@@ -36,6 +39,21 @@ def make_config(**overrides) -> TAGPI0Config:
     )
     kwargs.update(overrides)
     return TAGPI0Config(**kwargs)
+
+
+def write_pi0_checkpoint(policy, path: Path, openpi_keys: bool = False):
+    """A checkpoint as LeRobot's pi0 writes it: a ``pi0`` config and pi0's parameter names."""
+    c = policy.config
+    PI0Config(device="cpu", chunk_size=c.chunk_size, n_action_steps=c.n_action_steps)._save_pretrained(path)
+    state = {k: v.clone().contiguous() for k, v in policy.state_dict().items()}
+    if openpi_keys:
+        # openpi conversions: no "model." prefix, older MLP names, no (unused) language-model heads
+        state = {
+            k.removeprefix("model.").replace("action_time_mlp_", "time_mlp_"): v
+            for k, v in state.items()
+            if "lm_head" not in k
+        }
+    save_file(state, str(path / "model.safetensors"))
 
 
 def make_policy(seed: int = 0, **overrides) -> TAGPI0Policy:

@@ -5,18 +5,17 @@ from pathlib import Path
 
 import pytest
 import torch
-from safetensors.torch import load_file, save_file
-
 from lerobot.configs.default import DatasetConfig
 from lerobot.configs.train import TrainPipelineConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
+from safetensors.torch import load_file, save_file
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
 from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy, TAGPI0Pytorch
 
-from .helpers import make_config, make_policy, noise_for, preprocess, raw_observation
+from .helpers import make_config, make_policy, noise_for, raw_observation, write_pi0_checkpoint
 
 
 def assert_same_weights(a, b, skip=()):
@@ -62,21 +61,6 @@ def test_missing_weights_is_an_error_not_random_weights(tmp_path):
         TAGPI0Policy.from_pretrained(tmp_path)
 
 
-def write_pi0_checkpoint(policy, path: Path, openpi_keys: bool):
-    """A checkpoint as LeRobot's pi0 writes it: a ``pi0`` config and pi0's parameter names."""
-    c = policy.config
-    PI0Config(device="cpu", chunk_size=c.chunk_size, n_action_steps=c.n_action_steps)._save_pretrained(path)
-    state = {k: v.clone().contiguous() for k, v in policy.state_dict().items()}
-    if openpi_keys:
-        # openpi conversions: no "model." prefix, older MLP names, no (unused) language-model heads
-        state = {
-            k.removeprefix("model.").replace("action_time_mlp_", "time_mlp_"): v
-            for k, v in state.items()
-            if "lm_head" not in k
-        }
-    save_file(state, str(path / "model.safetensors"))
-
-
 @pytest.mark.parametrize("openpi_keys", [False, True])
 def test_plain_pi0_checkpoint_loads_into_tag_pi0_with_weights_unchanged(tmp_path, openpi_keys):
     source = make_policy(seed=7)
@@ -107,7 +91,7 @@ def test_full_size_has_exactly_lerobot_pi0_parameters():
 
 
 def test_push_to_hub_goes_through_lerobot_with_a_tag_model_card(tmp_path, monkeypatch):
-    import lerobot.policies.pretrained as pretrained
+    from lerobot.policies import pretrained
 
     uploaded = {}
 
@@ -126,7 +110,7 @@ def test_push_to_hub_goes_through_lerobot_with_a_tag_model_card(tmp_path, monkey
             uploaded["config"] = json.loads((folder / "config.json").read_text())
 
             class Info:
-                class repo_url:  # noqa: N801
+                class repo_url:
                     url = "https://example.invalid/me/tag-test"
 
             return Info()

@@ -9,9 +9,10 @@ from lerobot_tag.counterfactual import (
     COUNTERFACTUAL_SWAP_STEP,
     SWAPPED_KEY,
     CounterfactualSwapProcessorStep,
-    frame_store,
+    training_context,
 )
 from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter
+from lerobot_tag.counterfactual.training_context import TrainingContext
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
 
 from .helpers import FRONT, WRIST, make_config, raw_observation
@@ -106,24 +107,36 @@ def test_swap_reads_the_frame_store_only_for_swapped_samples(tmp_path, monkeypat
     assert torch.equal(out[WRIST], batch[WRIST])
 
 
-def test_swap_finds_the_store_of_the_dataset_make_policy_was_given(tmp_path):
-    """A pipeline loaded from a checkpoint carries no dataset path; the policy built for the dataset
-    tells the swap step where its store is."""
+def test_a_loaded_swap_step_follows_the_run_being_trained(tmp_path):
+    """A pipeline loaded from a checkpoint holds the saving run's probability and no dataset path; the
+    policy that make_policy builds for this run registers its own, and the step follows them."""
     batch, erased = _store_batch(tmp_path)
-    pre, _ = make_tag_pi0_pre_post_processors(make_config(counterfactual_prob=1.0))
-    frame_store.register_training_root(None)
-    with pytest.raises(ValueError, match="no dataset root is known"):
-        pre(dict(batch))
-    frame_store.register_training_root(tmp_path)
+    pre, _ = make_tag_pi0_pre_post_processors(make_config(counterfactual_prob=0.0))  # as saved earlier
+    assert torch.equal(pre(dict(batch))[FRONT], batch[FRONT])
+    training_context.register(TrainingContext(tmp_path, 1.0, (FRONT,)))
     try:
         out = pre(dict(batch))
-    finally:
-        frame_store.register_training_root(None)
-    assert torch.equal(out[FRONT], erased)
-    batch["observation.state"] = batch["observation.state"] + 1  # the store of another dataset
-    frame_store.register_training_root(tmp_path)
-    try:
+        assert torch.equal(out[FRONT], erased) and torch.equal(out[WRIST], batch[WRIST])
+        batch["observation.state"] = batch["observation.state"] + 1  # the store of another dataset
         with pytest.raises(ValueError, match="different state"):
             pre(dict(batch))
     finally:
-        frame_store.register_training_root(None)
+        training_context.register(None)
+    pre, _ = make_tag_pi0_pre_post_processors(make_config(counterfactual_prob=1.0))
+    with pytest.raises(ValueError, match="no dataset root is known"):
+        pre(dict(batch))
+
+
+def test_make_policy_registers_the_runs_swap_settings_and_dataset(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+    from lerobot.policies.factory import make_policy
+
+    from .dataset_helpers import write_dataset
+
+    root = write_dataset(tmp_path / "data", episodes=1, frames=3)
+    try:
+        make_policy(make_config(counterfactual_prob=0.3, input_features={}, output_features={}),
+                    ds_meta=LeRobotDatasetMetadata("local/tag_test", root=root))
+        assert training_context.current() == TrainingContext(root, 0.3, (FRONT,))
+    finally:
+        training_context.register(None)

@@ -15,8 +15,6 @@ from pathlib import Path
 from typing import Unpack
 
 import torch
-from torch import Tensor, nn
-
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.common.flow_matching import euler_integrate
 from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
@@ -34,8 +32,9 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 from lerobot.utils.import_utils import require_package
+from torch import Tensor, nn
 
-from ...counterfactual import frame_store
+from ...counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, training_context
 from .configuration_tag_pi0 import TAGPI0Config
 from .guidance import residual_norm, tag_velocity
 from .model_sizes import ModelSize
@@ -204,7 +203,7 @@ class TAGPI0Pytorch(PI0Pytorch):
         )
         prefix_att_2d_masks_4d = prepare_attention_masks_4d(make_att_2d_masks(prefix_pad_masks, prefix_att_masks))
         prefix_position_ids = torch.cumsum(prefix_pad_masks, dim=1) - 1
-        self.paligemma_with_expert.paligemma.model.language_model.config._attn_implementation = "eager"  # noqa: SLF001
+        self.paligemma_with_expert.paligemma.model.language_model.config._attn_implementation = "eager"
         _, past_key_values = self.paligemma_with_expert.forward(
             attention_mask=prefix_att_2d_masks_4d,
             position_ids=prefix_position_ids,
@@ -249,9 +248,10 @@ class TAGPI0Policy(PI0Policy):
         self.config = config
         dataset_meta = getattr(config, "_runtime_dataset_meta", None)  # set by LeRobot's make_policy
         if dataset_meta is not None:
-            # The swap step reads this dataset's counterfactual frame store, even in a pipeline loaded
-            # from a checkpoint trained on another dataset.
-            frame_store.register_training_root(dataset_meta.root)
+            # This run's swap settings and dataset, for a swap step loaded from an earlier run's checkpoint.
+            training_context.register(training_context.TrainingContext(
+                Path(dataset_meta.root), config.counterfactual_prob,
+                tuple(config.guided_camera_keys) if config.image_features else ()))
         self._uncond_source = UncondImageSource(config)
         # (mode, camera) -> (the uncond image, its SigLIP embedding), for the static modes.
         self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}
@@ -261,6 +261,22 @@ class TAGPI0Policy(PI0Policy):
             self.model.gradient_checkpointing_enable()
         self.model.to(config.device)
         self.reset()
+
+    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+        """pi0's training loss; refuses batches that skipped the counterfactual swap.
+
+        ``lerobot-train --policy.pretrained_path=<pi0 checkpoint>`` loads that checkpoint's
+        preprocessor, which has no swap step: training would silently run without the calibration.
+        """
+        if self.training and self.config.counterfactual_prob > 0 and SWAPPED_KEY not in batch:
+            raise ValueError(
+                f"counterfactual_prob={self.config.counterfactual_prob}, but this training batch went through no "
+                f"{COUNTERFACTUAL_SWAP_STEP} step: the preprocessor came from a checkpoint without it (a pi0 "
+                "checkpoint such as lerobot/pi0_base). Convert the checkpoint first, then train from the converted "
+                "one: python -m lerobot_tag.policies.tag_pi0.convert --pretrained_path=<checkpoint> "
+                "--output_dir=<dir>, then lerobot-train --policy.path=<dir> ... (or --policy.counterfactual_prob=0)."
+            )
+        return super().forward(batch, reduction=reduction)
 
     def reset(self):
         """Clear the action queue and the per-episode uncond embeddings."""
