@@ -66,6 +66,8 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert docs.read_text() == text
     assert (images / "results_guidance_scale.png").stat().st_size > 1000
     assert (images / "results_settings.png").stat().st_size > 1000
+    assert "![success vs guidance scale](images/results_guidance_scale.png)" in text  # relative to the page
+    assert f"report {results} {docs} {images}`" in text  # the page names the arguments that rebuild it
     assert "| tag_pi0 (counterfactual_prob 0.1), w = 1.25, background | 70.0 [59, 79]" in text
     assert ("Training runs in these results: tag_pi0 (counterfactual_prob 0.1): seeds [1, 2]; "
             "baseline (plain pi0 training, prob 0): seeds [1, 2].") in text

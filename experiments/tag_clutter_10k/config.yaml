@@ -1,0 +1,45 @@
+# The TAG experiment on tag_clutter, second training recipe: 10000 steps with the cosine schedule over
+# all of them (the first recipe, experiments/tag_clutter/config.yaml, stopped at 5000 steps, where two
+# of its three runs had barely learnt to read the instruction). Everything else is the same, the
+# demonstrations too (same record_seed; the frame store holds the same frames as image features).
+#   lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml
+# Checkpoints, datasets and logs go to output_dir (not committed); one JSON per evaluated cell goes
+# to results_dir (committed), from which docs/results_10k.md is generated.
+output_dir: outputs/experiment10k
+results_dir: experiments/tag_clutter_10k/results
+docs_path: docs/results_10k.md
+images_dir: docs/images/10k
+# Training data: 600 scripted-expert demonstrations of reach among 4 distinct colours.
+train_setting: nominal
+image_size: 64
+num_episodes: 600
+noise_std: 0.3
+stream_storage: sidecar
+record_seed: 0
+seeds: [1, 2, 3]
+counterfactual_probs: [0.1, 0.0]
+train:
+  steps: 10000
+  batch_size: 32
+  save_freq: 1000
+  chunk_size: 10
+  n_action_steps: 5
+  lr: 0.0003
+  warmup_steps: 200
+  num_workers: 1
+eval_episodes: 100
+eval_batch_size: 50
+eval_seed: 100000
+# The settings are the first recipe's, picked from its baseline sweep:
+# The full (scale x mode) grid goes to the two settings where the baseline (prob 0, w = 1) reached a
+# wrong object most often in its sweep over every setting (seed 1, 100 episodes each; the report
+# prints the ranking): lookalike 33%, then d6 and texture at 26% each, the tie going to d6, the
+# clutter setting. Every other setting gets w = 1 and w = 1.25 with the background only.
+eval:
+  grid_settings: [d6, lookalike]
+  suite_settings: [nominal, camera, lighting, texture, noise, layout]
+  guidance_scales: [1.0, 1.25, 1.5, 2.0, 3.0, 8.0]
+  uncond_modes: [background, black, erase, gray_mask]
+  suite_scales: [1.0, 1.25]
+  suite_mode: background
+  guide_baseline: false
