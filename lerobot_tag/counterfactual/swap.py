@@ -44,11 +44,12 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         prob: per-sample swap probability (the paper uses 0.1).
         guided_cameras: full camera keys to swap; empty means every camera whose name has no ``wrist``.
         frames_root: the dataset root whose frame store to read when the batch carries no ``_erased``
-            stream. Not saved: a loaded pipeline reads the store of the dataset it is trained on now.
+            stream (default: the run's dataset, below). Not saved: a loaded pipeline reads the store of
+            the dataset it is trained on now.
 
-    While ``lerobot-train`` trains a tag_pi0 policy, the run's own probability, cameras and dataset
-    (:mod:`.training_context`) take precedence over these fields, which a loaded step holds from the
-    run that saved it.
+    While ``lerobot-train`` trains a tag_pi0 policy, the run's own probability and cameras
+    (:mod:`.training_context`) take precedence over ``prob`` and ``guided_cameras``, which a loaded
+    step holds from the run that saved it.
     """
 
     prob: float = 0.1
@@ -100,7 +101,7 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         return new_transition
 
     def _store_for(self, cameras: list[str], context: training_context.TrainingContext | None) -> FrameStore:
-        root = context.dataset_root if context is not None else self.frames_root
+        root = self.frames_root or (context.dataset_root if context is not None else None)
         missing = [naming.erased_key(c) for c in cameras]
         if root is not None and (self._store is None or self._store.root != Path(root)):
             self._store = FrameStore(root) if frame_store.has_store(root) else None
