@@ -5,12 +5,13 @@ from pathlib import Path
 
 import pytest
 import torch
+from safetensors.torch import load_file, save_file
+
 from lerobot.configs.default import DatasetConfig
 from lerobot.configs.train import TrainPipelineConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
-from safetensors.torch import load_file, save_file
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
 from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy, TAGPI0Pytorch

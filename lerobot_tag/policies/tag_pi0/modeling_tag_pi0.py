@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Unpack
 
 import torch
+from torch import Tensor, nn
+
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.common.flow_matching import euler_integrate
 from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
@@ -32,7 +34,6 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 from lerobot.utils.import_utils import require_package
-from torch import Tensor, nn
 
 from ...counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, training_context
 from .configuration_tag_pi0 import TAGPI0Config
@@ -203,7 +204,7 @@ class TAGPI0Pytorch(PI0Pytorch):
         )
         prefix_att_2d_masks_4d = prepare_attention_masks_4d(make_att_2d_masks(prefix_pad_masks, prefix_att_masks))
         prefix_position_ids = torch.cumsum(prefix_pad_masks, dim=1) - 1
-        self.paligemma_with_expert.paligemma.model.language_model.config._attn_implementation = "eager"
+        self.paligemma_with_expert.paligemma.model.language_model.config._attn_implementation = "eager"  # noqa: SLF001
         _, past_key_values = self.paligemma_with_expert.forward(
             attention_mask=prefix_att_2d_masks_4d,
             position_ids=prefix_position_ids,
