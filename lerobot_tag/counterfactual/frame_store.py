@@ -73,17 +73,14 @@ class FrameStoreWriter:
         self.root = Path(root)
         self.shapes = {k: [int(s) for s in v] for k, v in shapes.items()}
         info_path = store_dir(self.root) / INFO_FILE
-        if info_path.is_file():
-            have = json.loads(info_path.read_text())["streams"]
-            want = {k: {"shape": s} for k, s in self.shapes.items()}
-            if have != want:
-                raise ValueError(
-                    f"the counterfactual frame store at {info_path.parent} holds {have}, this run would write "
-                    f"{want}; resume with the same streams and image size, or record to a new --root."
-                )
-        else:
-            _write_atomic(info_path, json.dumps({"streams": {k: {"shape": s} for k, s in self.shapes.items()}},
-                                                indent=2).encode())
+        want = {k: {"shape": s} for k, s in self.shapes.items()}
+        if not info_path.is_file():
+            _write_atomic(info_path, json.dumps({"streams": want}, indent=2).encode())
+        elif (have := json.loads(info_path.read_text())["streams"]) != want:
+            raise ValueError(
+                f"the counterfactual frame store at {info_path.parent} holds {have}, this run would write "
+                f"{want}; resume with the same streams and image size, or record to a new --root."
+            )
 
     def write_episode(self, episode_index: int, first_index: int, frames: Mapping[str, Sequence[np.ndarray]],
                       states: Sequence[np.ndarray] | None = None) -> None:

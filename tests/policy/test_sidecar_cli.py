@@ -5,7 +5,7 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
-from lerobot_tag.counterfactual.frame_store import FrameStore, episode_path
+from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter, episode_path
 from lerobot_tag.counterfactual.sidecar_cli import SidecarConfig, move_streams_to_store
 
 from .dataset_helpers import write_dataset
@@ -38,6 +38,9 @@ def test_features_move_to_the_store_frame_for_frame_and_a_rerun_resumes(tmp_path
 def test_sidecar_errors_name_the_fix(tmp_path):
     with pytest.raises(ValueError, match="--output_root must differ"):
         SidecarConfig(repo_id="x", root=str(tmp_path), output_root=str(tmp_path))
+    FrameStoreWriter(tmp_path / "store", {ERASED: (64, 64, 3)})
+    with pytest.raises(ValueError, match="resume with the same streams and image size"):
+        FrameStoreWriter(tmp_path / "store", {ERASED: (32, 32, 3)})  # a resumed run at another size
     plain = write_dataset(tmp_path / "plain", with_erased=False, episodes=1, frames=3)
     with pytest.raises(ValueError, match="lerobot-tag-synthesize"):
         move_streams_to_store(SidecarConfig(repo_id="local/tag_test", root=str(plain), output_root=str(tmp_path / "o")))
