@@ -16,8 +16,6 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import torch
 from lerobot.configs import parser
 from lerobot.datasets.dataset_tools import remove_feature
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -25,6 +23,7 @@ from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
 from .. import naming
+from ..synthesis import dataset_io
 from .frame_store import FrameStoreWriter, episode_path
 
 logger = logging.getLogger(__name__)
@@ -44,11 +43,6 @@ class SidecarConfig:
             raise ValueError("--output_root must differ from --root: the source dataset is never modified.")
 
 
-def to_uint8_hwc(image: torch.Tensor) -> np.ndarray:
-    """A LeRobot float CHW image in [0, 1] back to the uint8 HWC frame it was stored from."""
-    return (image.clamp(0, 1) * 255).round().to(torch.uint8).permute(1, 2, 0).numpy()
-
-
 def move_streams_to_store(cfg: SidecarConfig) -> Path:
     source = LeRobotDataset(cfg.repo_id, root=cfg.root)
     keys = [k for k in source.meta.features if naming.is_counterfactual_key(k)]
@@ -62,14 +56,12 @@ def move_streams_to_store(cfg: SidecarConfig) -> Path:
         logger.info("copying %s without %s to %s", cfg.repo_id, keys, out)
         remove_feature(source, keys, output_dir=out, repo_id=cfg.output_repo_id or cfg.repo_id)
     writer = FrameStoreWriter(out, {k: _hwc_shape(source.meta.features[k]) for k in keys})
-    episodes = source.meta.episodes
     todo = [e for e in range(source.meta.total_episodes)
             if not all(episode_path(out, k, e).is_file() for k in keys)]
     for ep in tqdm(todo, desc="storing counterfactual frames", unit="ep"):
-        start, stop = int(episodes["dataset_from_index"][ep]), int(episodes["dataset_to_index"][ep])
-        items = [source[i] for i in range(start, stop)]
+        items = dataset_io.read_episode(source, ep)
         states = [it[OBS_STATE].numpy() for it in items] if OBS_STATE in source.meta.features else None
-        writer.write_episode(ep, int(items[0]["index"]), {k: [to_uint8_hwc(it[k]) for it in items] for k in keys},
+        writer.write_episode(ep, int(items[0]["index"]), {k: list(dataset_io.camera_frames(items, k)) for k in keys},
                              states=states)
     return out
 
