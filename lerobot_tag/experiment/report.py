@@ -20,6 +20,7 @@ from pathlib import Path
 from .plan import parse_setting
 
 DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter/results", "docs/results.md", "docs/images"
+DEFAULT_CONFIG = "experiments/tag_clutter/config.yaml"
 
 RATES = ("is_success", "wrong_object", "near_miss")
 RATE_TITLES = {"is_success": "success", "wrong_object": "wrong object", "near_miss": "near miss"}
@@ -133,6 +134,11 @@ def _settings(stats: list[CellStats]) -> list[str]:
     return sorted({s.setting for s in stats}, key=_setting_order)
 
 
+def _grid_settings(stats: list[CellStats]) -> list[str]:
+    """Settings with a guidance sweep: more than two guided cells."""
+    return [n for n in _settings(stats) if sum(s.setting == n and s.scale != 1.0 for s in stats) > 2]
+
+
 def _sort_key(key: tuple) -> tuple:
     setting, prob, scale, mode = key
     return (*_setting_order(setting), -prob, scale, mode or "")
@@ -155,9 +161,7 @@ def _training_name(prob: float) -> str:
 
 def grid_tables(stats: list[CellStats]) -> list[str]:
     lines = []
-    settings = sorted({s.setting for s in stats if s.scale != 1.0 and sum(
-        t.setting == s.setting and t.scale != 1.0 for t in stats) > 2}, key=_setting_order)
-    for setting in settings:
+    for setting in _grid_settings(stats):
         lines += [f"### Guidance sweep: `{setting}`", "", HEADER.format(first="training, guidance")]
         for s in stats:
             if s.setting == setting:
@@ -294,8 +298,7 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = [n for n in _settings(stats)
-                if sum(s.setting == n and s.scale != 1.0 for s in stats) > 2]
+    settings = _grid_settings(stats)
     if not settings:
         return False
     fig, axes = plt.subplots(1, len(settings), figsize=(5.5 * len(settings), 4), squeeze=False)
@@ -391,8 +394,7 @@ def _left_out_line(left_out: list[dict]) -> list[str]:
 
 def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
            train_setting: str | None = "nominal", left_out: list[dict] | None = None,
-           results_dir: str = "experiments/tag_clutter/results",
-           config_path: str = "experiments/tag_clutter/config.yaml", report_args: str = "") -> str:
+           results_dir: str = DEFAULT_RESULTS, config_path: str = DEFAULT_CONFIG, report_args: str = "") -> str:
     """``images`` maps titles to paths relative to the page; ``report_args`` are this page's report arguments."""
     n_cells = len(stats)
     lines = [
