@@ -238,6 +238,15 @@ def _points(before: CellStats, after: CellStats, key: str) -> str:
     return f"{'-' if d < 0 else '+'}{abs(d):.1f} points ({_overlap(before, after, key)})"
 
 
+def _fall_off(peak: CellStats, big: CellStats) -> str:
+    """A drop from the peak counts as a fall-off only when the two success CIs are apart."""
+    if big.rate("is_success") >= peak.rate("is_success"):
+        return "does not fall off"
+    if _overlap(peak, big, "is_success") == "the CIs are apart":
+        return "falls off; the CIs are apart"
+    return "below the peak, but the CIs overlap: no clear fall-off"
+
+
 def comparison(stats: list[CellStats]) -> list[str]:
     """The paper's three claims, checked against these numbers (wording follows the numbers)."""
     lines = []
@@ -263,9 +272,7 @@ def comparison(stats: list[CellStats]) -> list[str]:
                 lines.append(
                     f"- {mode}: success peaks at w = {peak.scale:g} ({100 * peak.rate('is_success'):.1f}%, CI "
                     f"{100 * lo:.0f}-{100 * hi:.0f}; paper: about {PAPER_BEST_SCALE}){vs_unguided}; "
-                    f"at w = {big.scale:g} it is "
-                    f"{100 * big.rate('is_success'):.1f}% "
-                    f"({'falls off' if big.rate('is_success') < peak.rate('is_success') else 'does not fall off'})."
+                    f"at w = {big.scale:g} it is {100 * big.rate('is_success'):.1f}% ({_fall_off(peak, big)})."
                 )
             static = _best(stats, setting, prob, STATIC_MODES)
             realtime = _best(stats, setting, prob, REALTIME_MODES)

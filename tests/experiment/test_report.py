@@ -72,7 +72,7 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert ("Training runs in these results: tag_pi0 (counterfactual_prob 0.1): seeds [1, 2]; "
             "baseline (plain pi0 training, prob 0): seeds [1, 2].") in text
     assert "background: success peaks at w = 1.25 (70.0%" in text
-    assert "at w = 8 it is 20.0% (falls off)" in text
+    assert "at w = 8 it is 20.0% (falls off; the CIs are apart)" in text
     assert ("Static uncond images beat real-time ones: best static w = 1.25, background 70.0% vs best "
             "real-time w = 1.25, erase 60.0% (the CIs overlap; paper: static better)") in text
     assert ("Wrong-object executions: baseline 30.0% [21, 41]; tag_pi0 unguided 10.0% [5, 19] (training with the "
@@ -95,9 +95,14 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
         _cell(tmp_path, 0.1, seed, "nominal", 1.0, None, 0.8)
         for scale in (1.25, 2.0, 8.0):
             _cell(tmp_path, 0.1, seed, "nominal", scale, "black", 0.8 - 0.1 * scale)
+            _cell(tmp_path, 0.1, seed, "nominal", scale, "erase", 0.85 if scale == 2.0 else 0.8)
     stats = pool(load_cells(tmp_path))
     text = render(stats, None, {})
     assert "black: success peaks at w = 1 (80.0%" in text
+    assert "at w = 8 it is 0.0% (falls off; the CIs are apart)" in text
+    # a drop within the intervals is not called a fall-off
+    assert ("erase: success peaks at w = 2 (85.0%, CI 71-93; paper: about 1.25); against unguided, the CIs "
+            "overlap; at w = 8 it is 80.0% (below the peak, but the CIs overlap: no clear fall-off).") in text
     assert "baseline (prob 0): none yet" in text
     only_two = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)]), None, {})
     assert "black: success peaks" not in only_two  # a curve needs two guided scales
