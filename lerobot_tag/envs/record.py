@@ -76,36 +76,30 @@ class RecordConfig:
             self.env.__post_init__()  # refresh features with the streams
 
 
-def dataset_features(env_cfg: TagClutterEnvConfig, stream_storage: str = "sidecar") -> dict:
-    """LeRobot dataset features for the env: cameras as video, erased/background streams as
-    ``stream_storage`` ("image" or "video"), masks as images; with "sidecar" no stream is a feature."""
+def dataset_layout(env_cfg: TagClutterEnvConfig, stream_storage: str = "sidecar") -> tuple[dict, dict]:
+    """Where each of the env's pixel streams goes: (LeRobot features, frame-store streams).
+
+    Cameras are video features. The counterfactual streams are ``stream_storage`` ("image" or
+    "video") features, target masks image features; with "sidecar" they all go to the frame store
+    instead (full key -> (H, W, 3)), and none is a feature."""
     size = env_cfg.image_size
+    shape = (size, size, 3)
     feats: dict[str, dict] = {
         OBS_STATE: {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": STATE_NAMES},
         ACTION: {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": ACTION_NAMES},
     }
+    stored: dict[str, tuple[int, int, int]] = {}
     for key in env_cfg.pixel_keys:
-        parsed = naming.parse_stream_key(key)
+        full, parsed = f"{OBS_IMAGES}.{key}", naming.parse_stream_key(key)
         if parsed is None:
             dtype = "video"
         elif stream_storage == "sidecar":
+            stored[full] = shape
             continue
         else:
             dtype = "image" if parsed[1] is naming.Stream.TARGET_MASK else stream_storage
-        feats[f"{OBS_IMAGES}.{key}"] = {
-            "dtype": dtype,
-            "shape": (size, size, 3),
-            "names": ["height", "width", "channels"],
-        }
-    return feats
-
-
-def sidecar_streams(env_cfg: TagClutterEnvConfig, stream_storage: str) -> dict[str, tuple[int, int, int]]:
-    """Full key -> (H, W, 3) of the streams that go to the frame store (all of them with "sidecar")."""
-    if stream_storage != "sidecar":
-        return {}
-    size = env_cfg.image_size
-    return {f"{OBS_IMAGES}.{k}": (size, size, 3) for k in env_cfg.pixel_keys if naming.is_counterfactual_key(k)}
+        feats[full] = {"dtype": dtype, "shape": shape, "names": ["height", "width", "channels"]}
+    return feats, stored
 
 
 def _open_dataset(cfg: RecordConfig, features: dict) -> LeRobotDataset:
@@ -146,9 +140,8 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
 
     from .expert import run_expert_episode
 
-    features = dataset_features(cfg.env, cfg.stream_storage)
+    features, stored = dataset_layout(cfg.env, cfg.stream_storage)
     ds = _open_dataset(cfg, features)
-    stored = sidecar_streams(cfg.env, cfg.stream_storage)
     writer = FrameStoreWriter(ds.root, stored) if stored else None
     done = ds.meta.total_episodes
     # Resume from the next unused seed, recorded in the dataset so failures stay skipped.
