@@ -49,6 +49,14 @@ def has_store(root: str | Path) -> bool:
     return (store_dir(root) / INFO_FILE).is_file()
 
 
+def download_hint(root: str | Path, repo_id: str | None = None) -> str:
+    """The fix for a store a hub download left out: LeRobot fetches only the data and video files of
+    the episodes asked for (``--dataset.episodes``), never this folder."""
+    return (f"If the dataset came from the hub with --dataset.episodes, fetch its {STORE_DIR}/ folder: "
+            f"hf download {repo_id or '<repo_id>'} --repo-type dataset --include '{STORE_DIR}/*' "
+            f"--local-dir {root}")
+
+
 def encode_png(frame: np.ndarray) -> bytes:
     buf = io.BytesIO()
     Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(buf, format="PNG", compress_level=1)
@@ -106,11 +114,12 @@ class FrameStoreWriter:
 class FrameStore:
     """Random access to stored frames by (episode, absolute index), as LeRobot's float CHW images."""
 
-    def __init__(self, root: str | Path, max_open_episodes: int = 256):
-        self.root = Path(root)
+    def __init__(self, root: str | Path, max_open_episodes: int = 256, repo_id: str | None = None):
+        self.root, self.repo_id = Path(root), repo_id
         info_path = store_dir(self.root) / INFO_FILE
         if not info_path.is_file():
-            raise FileNotFoundError(f"no counterfactual frame store at {info_path.parent}")
+            raise FileNotFoundError(
+                f"no counterfactual frame store at {info_path.parent}. {download_hint(self.root, repo_id)}")
         self.shapes = {k: v["shape"] for k, v in json.loads(info_path.read_text())["streams"].items()}
         self._open: OrderedDict[tuple[str, int], pa.Table] = OrderedDict()
         self._max_open = max_open_episodes
@@ -127,7 +136,7 @@ class FrameStore:
                 raise FileNotFoundError(
                     f"the counterfactual frame store has no {key} frames for episode {episode_index} ({path}); "
                     "it was recorded for fewer episodes than the dataset holds. Record or synthesize the "
-                    "streams again for the whole dataset."
+                    f"streams again for the whole dataset. {download_hint(self.root, self.repo_id)}"
                 )
             table = pa.ipc.open_file(pa.memory_map(str(path))).read_all()
             self._open[cache_key] = table

@@ -103,16 +103,18 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
     def _store_for(self, cameras: list[str], context: training_context.TrainingContext | None) -> FrameStore:
         root = self.frames_root or (context.dataset_root if context is not None else None)
         missing = [naming.erased_key(c) for c in cameras]
+        repo_id = context.repo_id if context is not None else None
         if root is not None and (self._store is None or self._store.root != Path(root)):
-            self._store = FrameStore(root) if frame_store.has_store(root) else None
+            self._store = FrameStore(root, repo_id=repo_id) if frame_store.has_store(root) else None
         store = self._store if root is not None else None
         if store is None or any(k not in store for k in missing):
             where = f"the frame store of {root}" if root is not None else "a frame store (no dataset root is known)"
+            hint = f" {frame_store.download_hint(root, repo_id)}" if root is not None and store is None else ""
             raise ValueError(
                 f"counterfactual training needs the target-erased streams {missing}, which neither the batch "
                 f"nor {where} holds. Record the dataset with lerobot-tag-record (simulation) or add them with "
                 "lerobot-tag-synthesize (real data), or train without calibration: "
-                "--policy.counterfactual_prob=0."
+                f"--policy.counterfactual_prob=0.{hint}"
             )
         return store
 

@@ -18,6 +18,7 @@ class TrainingContext:
     dataset_root: Path
     counterfactual_prob: float
     guided_cameras: tuple[str, ...]
+    repo_id: str | None = None  # names the dataset in the fix for a store a hub download left out
 
 
 _current: TrainingContext | None = None

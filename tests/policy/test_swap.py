@@ -1,5 +1,7 @@
 """The training-time counterfactual swap: a registered processor step in the tag_pi0 preprocessor."""
 
+import shutil
+
 import pytest
 import torch
 from lerobot.processor import ProcessorStepRegistry
@@ -127,6 +129,28 @@ def test_a_loaded_swap_step_follows_the_run_being_trained(tmp_path):
         pre(dict(batch))
 
 
+def test_a_store_left_out_of_a_download_names_the_command_that_fetches_it(tmp_path):
+    """LeRobot downloads only the data and videos of ``--dataset.episodes``, never ``counterfactual/``."""
+    batch, _ = _store_batch(tmp_path / "full")
+    pre, _ = make_tag_pi0_pre_post_processors(make_config(counterfactual_prob=1.0))
+    fetch = f"hf download user/clutter --repo-type dataset --include 'counterfactual/*' --local-dir {tmp_path}"
+    training_context.register(TrainingContext(tmp_path, 1.0, (FRONT,), repo_id="user/clutter"))
+    try:
+        with pytest.raises(ValueError, match="neither the batch nor the frame store") as err:
+            pre(dict(batch))
+        assert fetch in str(err.value)
+        (tmp_path / "counterfactual" / naming.erased_key(FRONT)).mkdir(parents=True)  # one episode of four
+        shutil.copy(tmp_path / "full" / "counterfactual" / "info.json", tmp_path / "counterfactual")
+        shutil.copytree(tmp_path / "full" / "counterfactual" / naming.erased_key(FRONT) / "chunk-000",
+                        tmp_path / "counterfactual" / naming.erased_key(FRONT) / "chunk-000")
+        (tmp_path / "counterfactual" / naming.erased_key(FRONT) / "chunk-000" / "episode-000002.arrow").unlink()
+        with pytest.raises(FileNotFoundError, match="no observation.images.front_erased frames for episode 2") as err:
+            pre(dict(batch))
+        assert fetch in str(err.value)
+    finally:
+        training_context.register(None)
+
+
 def test_make_policy_registers_the_runs_swap_settings_and_dataset(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
     from lerobot.policies.factory import make_policy
@@ -137,6 +161,6 @@ def test_make_policy_registers_the_runs_swap_settings_and_dataset(tmp_path):
     try:
         make_policy(make_config(counterfactual_prob=0.3, input_features={}, output_features={}),
                     ds_meta=LeRobotDatasetMetadata("local/tag_test", root=root))
-        assert training_context.current() == TrainingContext(root, 0.3, (FRONT,))
+        assert training_context.current() == TrainingContext(root, 0.3, (FRONT,), repo_id="local/tag_test")
     finally:
         training_context.register(None)

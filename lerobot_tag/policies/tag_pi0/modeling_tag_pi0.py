@@ -252,7 +252,8 @@ class TAGPI0Policy(PI0Policy):
             # This run's swap settings and dataset, for a swap step loaded from an earlier run's checkpoint.
             training_context.register(training_context.TrainingContext(
                 Path(dataset_meta.root), config.counterfactual_prob,
-                tuple(config.guided_camera_keys) if config.image_features else ()))
+                tuple(config.guided_camera_keys) if config.image_features else (),
+                repo_id=getattr(dataset_meta, "repo_id", None)))
         self._uncond_source = UncondImageSource(config)
         # (mode, camera) -> (the uncond image, its SigLIP embedding), for the static modes.
         self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}
