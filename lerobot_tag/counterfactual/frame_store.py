@@ -52,9 +52,14 @@ def has_store(root: str | Path) -> bool:
 def download_hint(root: str | Path, repo_id: str | None = None) -> str:
     """The fix for a store a hub download left out: LeRobot fetches only the data and video files of
     the episodes asked for (``--dataset.episodes``), never this folder."""
+    from lerobot.datasets.dataset_metadata import CODEBASE_VERSION
+    from lerobot.utils.constants import HF_LEROBOT_HUB_CACHE
+
+    cache = Path(HF_LEROBOT_HUB_CACHE)
+    in_cache = Path(root).is_relative_to(cache)  # no --dataset.root: a snapshot of LeRobot's hub cache
+    where = f"--cache-dir {cache} --revision {CODEBASE_VERSION} (or your --dataset.revision)" if in_cache else f"--local-dir {root}"
     return (f"If the dataset came from the hub with --dataset.episodes, fetch its {STORE_DIR}/ folder: "
-            f"hf download {repo_id or '<repo_id>'} --repo-type dataset --include '{STORE_DIR}/*' "
-            f"--local-dir {root}")
+            f"hf download {repo_id or '<repo_id>'} --repo-type dataset --include '{STORE_DIR}/*' {where}")
 
 
 def encode_png(frame: np.ndarray) -> bytes:

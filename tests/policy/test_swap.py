@@ -13,7 +13,7 @@ from lerobot_tag.counterfactual import (
     CounterfactualSwapProcessorStep,
     training_context,
 )
-from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter
+from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter, download_hint
 from lerobot_tag.counterfactual.training_context import TrainingContext
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
 
@@ -147,6 +147,9 @@ def test_a_store_left_out_of_a_download_names_the_command_that_fetches_it(tmp_pa
         with pytest.raises(FileNotFoundError, match="no observation.images.front_erased frames for episode 2") as err:
             pre(dict(batch))
         assert fetch in str(err.value)
+        from lerobot.utils.constants import HF_LEROBOT_HUB_CACHE  # no --dataset.root: the hub cache
+        assert f"--cache-dir {HF_LEROBOT_HUB_CACHE} --revision v3.0" in download_hint(
+            HF_LEROBOT_HUB_CACHE / "datasets--user--clutter" / "snapshots" / "abc", "user/clutter")
     finally:
         training_context.register(None)
 
