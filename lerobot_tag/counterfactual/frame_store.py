@@ -49,6 +49,12 @@ def has_store(root: str | Path) -> bool:
     return (store_dir(root) / INFO_FILE).is_file()
 
 
+def hwc_shape(feature: Mapping) -> list[int]:
+    """A LeRobot feature's shape as the store's (H, W, C), whichever order its ``names`` give."""
+    shape = [int(x) for x in feature["shape"]]
+    return [shape[1], shape[2], shape[0]] if list(feature.get("names") or [])[:1] == ["channels"] else shape
+
+
 def download_hint(root: str | Path, repo_id: str | None = None) -> str:
     """The fix for a store a hub download left out: LeRobot fetches only the data and video files of
     the episodes asked for (``--dataset.episodes``), never this folder."""

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from .. import naming
 from ..synthesis import dataset_io
-from .frame_store import FrameStoreWriter, episode_path
+from .frame_store import FrameStoreWriter, episode_path, hwc_shape
 
 logger = logging.getLogger(__name__)
 
@@ -55,7 +55,7 @@ def move_streams_to_store(cfg: SidecarConfig) -> Path:
     if not (out / "meta" / "info.json").is_file():
         logger.info("copying %s without %s to %s", cfg.repo_id, keys, out)
         remove_feature(source, keys, output_dir=out, repo_id=cfg.output_repo_id or cfg.repo_id)
-    writer = FrameStoreWriter(out, {k: _hwc_shape(source.meta.features[k]) for k in keys})
+    writer = FrameStoreWriter(out, {k: hwc_shape(source.meta.features[k]) for k in keys})
     todo = [e for e in range(source.meta.total_episodes)
             if not all(episode_path(out, k, e).is_file() for k in keys)]
     for ep in tqdm(todo, desc="storing counterfactual frames", unit="ep"):
@@ -64,12 +64,6 @@ def move_streams_to_store(cfg: SidecarConfig) -> Path:
         writer.write_episode(ep, int(items[0]["index"]), {k: list(dataset_io.camera_frames(items, k)) for k in keys},
                              states=states)
     return out
-
-
-def _hwc_shape(feature: dict) -> list[int]:
-    """A feature's shape as (H, W, C), whichever order its ``names`` give."""
-    shape = [int(s) for s in feature["shape"]]
-    return [shape[1], shape[2], shape[0]] if list(feature.get("names") or [])[:1] == ["channels"] else shape
 
 
 # No ``from __future__ import annotations`` in this module: parser.wrap reads the real annotation.

@@ -9,6 +9,7 @@ from .detect import INITIAL_THRESHOLD, MAX_AREA_FRACTION, THRESHOLD_STEP
 
 MODES = ("erase", "gray_mask", "black_mask")
 STREAMS = ("erased", "background")
+STREAM_STORAGES = ("feature", "sidecar")
 
 
 @dataclass
@@ -28,6 +29,10 @@ class OutputSpec:
     work_dir: str | None = None
     push_to_hub: bool = False
     private: bool = False
+    # "feature": the streams are LeRobot features (the camera's dtype; masks as images), as merging
+    # shards needs. "sidecar": they go to the dataset's counterfactual frame store, which training
+    # reads only for the swapped samples (what lerobot-tag-sidecar makes of a merged dataset).
+    stream_storage: str = "feature"
 
 
 @dataclass
@@ -112,6 +117,14 @@ class SynthesizeConfig:
         bad = [s for s in self.stream_list if s not in STREAMS]
         if bad or not self.stream_list:
             problems.append(f"--streams={self.streams!r}: a comma-separated subset of {list(STREAMS)}.")
+        if self.output.stream_storage not in STREAM_STORAGES:
+            problems.append(f"--output.stream_storage={self.output.stream_storage!r}: choose one of "
+                            f"{list(STREAM_STORAGES)}.")
+        elif self.output.stream_storage == "sidecar" and self.num_shards > 1:
+            problems.append(
+                "--output.stream_storage=sidecar cannot be merged across shards (the store is keyed by the final "
+                "frame indices): keep the default 'feature', merge the shards, then run lerobot-tag-sidecar."
+            )
         if self.num_shards < 1 or not 0 <= self.shard_index < self.num_shards:
             problems.append(
                 f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards})."

@@ -25,9 +25,11 @@ from pathlib import Path
 
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.utils.constants import OBS_STATE
 from tqdm import tqdm
 
 from lerobot_tag import naming
+from lerobot_tag.counterfactual import frame_store
 
 from . import dataset_io
 from . import masks as mask_ops
@@ -280,6 +282,9 @@ def assemble(
         shutil.rmtree(partial)  # left by a run killed during assembly; rebuilt from the staged episodes
     out_root.parent.mkdir(parents=True, exist_ok=True)
     features = dataset_io.output_features(source, cameras, list(streams))
+    stored = {}
+    if cfg.output.stream_storage == "sidecar":  # the streams go to the frame store, not to features
+        stored = {k: frame_store.hwc_shape(features.pop(k)) for k in list(features) if naming.is_counterfactual_key(k)}
     dst = LeRobotDataset.create(
         repo_id=cfg.output_repo_id,
         fps=source.meta.fps,
@@ -288,10 +293,12 @@ def assemble(
         robot_type=source.meta.robot_type,
         use_videos=len(source.meta.video_keys) > 0,
     )
+    writer = frame_store.FrameStoreWriter(partial, stored) if stored else None
     out_idx = 0
     for report in tqdm([r for r in reports if r["kept"]], desc="writing dataset", unit="ep"):
         ep = report["episode_index"]
         arrays = work.load_arrays(ep)
+        frames = []
         for t, item in enumerate(dataset_io.read_episode(source, ep)):
             frame = dataset_io.frame_for_output(item, source)
             for cam in cameras:
@@ -300,6 +307,12 @@ def assemble(
                     frame[naming.target_mask_key(cam)] = mask_ops.to_mask_image(arrays["mask"][cam][t])
                 if "background" in streams:
                     frame[naming.background_key(cam)] = arrays["background"][cam]
+            frames.append(frame)
+        if writer is not None:
+            states = [f[OBS_STATE] for f in frames] if OBS_STATE in features else None
+            writer.write_episode(out_idx, dst.meta.total_frames, {k: [f.pop(k) for f in frames] for k in stored},
+                                 states=states)
+        for frame in frames:
             dst.add_frame(frame)
         dst.save_episode()
         report["output_episode_index"] = out_idx

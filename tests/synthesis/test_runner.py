@@ -155,6 +155,30 @@ def test_shards_merge_with_lerobot_aggregation(scripted, toy_source, tmp_path):
     assert ds[ds.meta.total_frames - 1]["task"] == "pick up the red block"
 
 
+def test_sidecar_output_stores_the_frames_the_features_hold(scripted, toy_source, tmp_path):
+    """--output.stream_storage=sidecar: the same streams, in the frame store instead of features, keyed by
+    the output's indices (episode 1 is dropped, so the output renumbers)."""
+    import torch
+
+    from lerobot_tag.counterfactual.frame_store import FrameStore
+
+    run(config(toy_source, tmp_path / "features"), synthesizer=Counting(scripted, drop={1}))
+    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
+                           output=OutputSpec(root=str(tmp_path / "store"), stream_storage="sidecar"), cameras="front")
+    run(cfg, synthesizer=Counting(scripted, drop={1}))
+    ref = LeRobotDataset("local/toy_source_tag", root=tmp_path / "features")
+    ds = LeRobotDataset("local/toy_source_tag", root=tmp_path / "store")
+    keys = [naming.erased_key(CAM), naming.target_mask_key(CAM), naming.background_key(CAM)]
+    assert not any(naming.is_counterfactual_key(k) for k in ds.meta.features) and ds.num_frames == ref.num_frames == 12
+    store = FrameStore(tmp_path / "store")
+    assert sorted(store.shapes) == sorted(keys)
+    episodes = [int(e) for e in ds.hf_dataset["episode_index"][:]]
+    states = torch.stack(ds.hf_dataset["observation.state"][:])
+    for key in keys:
+        got = store.read(key, episodes, list(range(ds.num_frames)), states=states)
+        assert torch.equal(got, torch.stack([ref[i][key] for i in range(ref.num_frames)])), key
+
+
 def test_bad_input_errors_name_the_fix(scripted, toy_source, tmp_path):
     with pytest.raises(ValueError, match="--output.root is required"):
         SynthesizeConfig(dataset=DatasetSpec(repo_id="x"))
@@ -164,6 +188,11 @@ def test_bad_input_errors_name_the_fix(scripted, toy_source, tmp_path):
         config(toy_source, tmp_path / "o", mode="blur")
     with pytest.raises(ValueError, match="shard_index"):
         config(toy_source, tmp_path / "o", num_shards=2, shard_index=2)
+    sidecar = OutputSpec(root=str(tmp_path / "o"), stream_storage="sidecar")
+    with pytest.raises(ValueError, match="merge the shards, then run lerobot-tag-sidecar"):
+        SynthesizeConfig(dataset=DatasetSpec(repo_id="x"), output=sidecar, num_shards=2)
+    with pytest.raises(ValueError, match="choose one of \\['feature', 'sidecar'\\]"):
+        SynthesizeConfig(dataset=DatasetSpec(repo_id="x"), output=OutputSpec(root="o", stream_storage="png"))
     with pytest.raises(ValueError, match="not in the dataset"):
         run(
             SynthesizeConfig(
