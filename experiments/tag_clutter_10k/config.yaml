@@ -35,6 +35,8 @@ eval_seed: 100000
 # wrong object most often in its sweep over every setting (seed 1, 100 episodes each; the report
 # prints the ranking): lookalike 33%, then d6 and texture at 26% each, the tie going to d6, the
 # clutter setting. Every other setting gets w = 1 and w = 1.25 with the background only.
+# This recipe's own baseline sweep (seed 1) ranks the same two first: d6 31%, lookalike 31%, then
+# texture 15%, lighting 14%, the rest 4-6%.
 eval:
   grid_settings: [d6, lookalike]
   suite_settings: [nominal, camera, lighting, texture, noise, layout]

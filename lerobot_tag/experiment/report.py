@@ -287,6 +287,12 @@ def comparison(stats: list[CellStats]) -> list[str]:
             base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
             best = max(guided, key=lambda s: s.rate("is_success"))
             # The two parts of TAG apart: the swap in training (vs the baseline), then guidance.
+            if base is not None:
+                lines.append(
+                    f"- Training with the swap, unguided (the paper trains every model with it, so it makes no "
+                    f"claim here): success baseline {_pct(base, 'is_success')}, tag_pi0 "
+                    f"{_pct(unguided, 'is_success')}: {_points(base, unguided, 'is_success')}."
+                )
             wrong = [] if base is None else [f"baseline {_pct(base, 'wrong_object')}"]
             swap = "" if base is None else f" (training with the swap: {_points(base, unguided, 'wrong_object')})"
             wrong += [f"tag_pi0 unguided {_pct(unguided, 'wrong_object')}{swap}",
@@ -414,7 +420,9 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
         "",
         f"{n_cells} cells. Rates pool the episodes of every training seed of a cell; brackets are 95% Wilson",
         "intervals. `process score` is the mean stage reached (reach: approached 0.5, reached 1) ± a 95%",
-        "normal interval. Evaluation seeds are held out from the recording seeds.",
+        "normal interval. Evaluation seeds are held out from the recording seeds. The intervals count",
+        "evaluation episodes only, not the spread between training seeds (the last column gives each seed's",
+        "success): with one seed per run a difference whose CIs are apart may still be a seed's luck.",
         "",
         *_left_out_line(left_out or []),
         "## How these numbers were produced",

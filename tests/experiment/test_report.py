@@ -75,6 +75,8 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert "at w = 8 it is 20.0% (falls off; the CIs are apart)" in text
     assert ("Static uncond images beat real-time ones: best static w = 1.25, background 70.0% vs best "
             "real-time w = 1.25, erase 60.0% (the CIs overlap; paper: static better)") in text
+    assert ("- Training with the swap, unguided (the paper trains every model with it, so it makes no claim "
+            "here): success baseline 45.0% [35, 56], tag_pi0 50.0% [39, 61]: +5.0 points (the CIs overlap).") in text
     assert ("Wrong-object executions: baseline 30.0% [21, 41]; tag_pi0 unguided 10.0% [5, 19] (training with the "
             "swap: -20.0 points (the CIs are apart)); at its most successful guided cell (w = 1.25, background) "
             "10.0% [5, 19] (guidance: +0.0 points (the CIs overlap)). Paper: TAG reduces them.") in text
