@@ -63,7 +63,8 @@ def download_hint(root: str | Path, repo_id: str | None = None) -> str:
 
     cache = Path(HF_LEROBOT_HUB_CACHE)
     in_cache = Path(root).is_relative_to(cache)  # no --dataset.root: a snapshot of LeRobot's hub cache
-    where = f"--cache-dir {cache} --revision {CODEBASE_VERSION} (or your --dataset.revision)" if in_cache else f"--local-dir {root}"
+    where = (f"--cache-dir {cache} --revision {CODEBASE_VERSION} (or your --dataset.revision)" if in_cache
+             else f"--local-dir {root}")
     return (f"If the dataset came from the hub with --dataset.episodes, fetch its {STORE_DIR}/ folder: "
             f"hf download {repo_id or '<repo_id>'} --repo-type dataset --include '{STORE_DIR}/*' {where}")
 
