@@ -228,9 +228,13 @@ def _pct(s: CellStats, key: str) -> str:
     return f"{100 * s.rate(key):.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
 
 
-def _overlap(a: CellStats, b: CellStats, key: str) -> str:
+def _apart(a: CellStats, b: CellStats, key: str) -> bool:
     (alo, ahi), (blo, bhi) = a.interval(key), b.interval(key)
-    return "the CIs overlap" if alo <= bhi and blo <= ahi else "the CIs are apart"
+    return not (alo <= bhi and blo <= ahi)
+
+
+def _overlap(a: CellStats, b: CellStats, key: str) -> str:
+    return "the CIs are apart" if _apart(a, b, key) else "the CIs overlap"
 
 
 def _points(before: CellStats, after: CellStats, key: str) -> str:
@@ -242,7 +246,7 @@ def _fall_off(peak: CellStats, big: CellStats) -> str:
     """A drop from the peak counts as a fall-off only when the two success CIs are apart."""
     if big.rate("is_success") >= peak.rate("is_success"):
         return "does not fall off"
-    if _overlap(peak, big, "is_success") == "the CIs are apart":
+    if _apart(peak, big, "is_success"):
         return "falls off; the CIs are apart"
     return "below the peak, but the CIs overlap: no clear fall-off"
 
