@@ -27,7 +27,8 @@ def gym_id(task: str) -> str:
 class TagClutterEnvConfig(EnvConfig):
     """Find the instructed block among look-alike distractors (Fetch arm, MuJoCo, CPU rendering).
 
-    ``task``: reach | pick_place | reach_lookalike | pick_place_lookalike. Counterfactual streams
+    ``task``: reach | pick_place, alone (distinct colours) or with ``_near`` (the target's near colours
+    around it) or ``_lookalike`` (near colours and sizes, named in the instruction). Counterfactual streams
     (``erased``, ``background``, ``target_mask``) are off unless asked for; they are rendered for
     ``stream_cameras``. ``perturbation``: none | camera | lighting | texture | noise | layout | all
     (or a comma-separated list). ``metrics_path``: a JSONL file each episode appends its
@@ -51,7 +52,7 @@ class TagClutterEnvConfig(EnvConfig):
 
     def __post_init__(self):
         if self.task is None:
-            raise ValueError("tag_clutter needs a task; pass --env.task=reach (or pick_place, *_lookalike).")
+            raise ValueError("tag_clutter needs a task; pass --env.task=reach (or pick_place, *_near, *_lookalike).")
         validate_options(
             self.task,
             self.num_distractors,

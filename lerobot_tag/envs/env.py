@@ -83,7 +83,7 @@ class TagClutterEnv(gym.Env):
             perturbation_strength,
             episode_length,
         )
-        self.family, self.lookalike = parse_task(task)
+        self.family, self.palette = parse_task(task)
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode={render_mode!r} is unsupported; use 'rgb_array'.")
         self.task = task
@@ -284,7 +284,7 @@ class TagClutterEnv(gym.Env):
             spread = 1.0 - (1.0 - LAYOUT_SPREAD) * s
             offset = tuple(shift_rng.uniform(-1, 1, size=2) * np.array(LAYOUT_SHIFT) * s)
         self.layout = sample_layout(
-            layout_rng, self.family, self.num_distractors, self.lookalike, spread, offset
+            layout_rng, self.family, self.num_distractors, self.palette, spread, offset
         )
         self.task_description = instruction(self.family, self.layout.target)
         apply_model_perturbations(

@@ -10,7 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-TASKS = ("reach", "pick_place", "reach_lookalike", "pick_place_lookalike")
+# Distractor palettes, as task suffixes: none (distinct colours), ``_near`` (the target's near colours
+# first, the instruction still one of the four plain target colours, so it stays in the words a model
+# trained on the plain task has read) and ``_lookalike`` (near colours and the same colour in another
+# size, the instruction naming a size and any colour).
+PALETTES = ("distinct", "near", "lookalike")
+TASKS = ("reach", "pick_place", "reach_near", "pick_place_near", "reach_lookalike", "pick_place_lookalike")
 MAX_DISTRACTORS = 6
 CAMERAS = ("front", "wrist")
 FPS = 25
@@ -122,12 +127,15 @@ def validate_options(
         raise ValueError(f"episode_length={episode_length} must be positive (or unset for the task default).")
 
 
-def parse_task(task: str) -> tuple[str, bool]:
-    """``'pick_place_lookalike'`` -> ``('pick_place', True)``; raises naming the valid tasks."""
+def parse_task(task: str) -> tuple[str, str]:
+    """``'pick_place_lookalike'`` -> ``('pick_place', 'lookalike')``, ``'reach'`` -> ``('reach', 'distinct')``;
+    raises naming the valid tasks."""
     if task not in TASKS:
         raise ValueError(f"Unknown tag_clutter task {task!r}; use --env.task with one of {list(TASKS)}.")
-    lookalike = task.endswith("_lookalike")
-    return task.removesuffix("_lookalike"), lookalike
+    for palette in PALETTES[1:]:
+        if task.endswith(f"_{palette}"):
+            return task.removesuffix(f"_{palette}"), palette
+    return task, "distinct"
 
 
 @dataclass(frozen=True)
@@ -172,12 +180,22 @@ def plain_targets(n_distractors: int) -> tuple[str, ...]:
     return tuple(COLORS)[: min(n_distractors + 1, PLAIN_TARGET_COLORS)]
 
 
-def sample_objects(rng: np.random.Generator, n_distractors: int, lookalike: bool) -> tuple[ObjectSpec, ...]:
-    """Target first. Plain: the first ``n_distractors + 1`` colours, the target drawn among the
-    first ``PLAIN_TARGET_COLORS`` of them. Look-alike: same colour other size, then near colours,
-    then the rest."""
+def sample_objects(rng: np.random.Generator, n_distractors: int, palette: str) -> tuple[ObjectSpec, ...]:
+    """Target first. Distinct: the first ``n_distractors + 1`` colours, the target drawn among the
+    first ``PLAIN_TARGET_COLORS`` of them. Near: a target among those, its near colours first, then
+    the other colours, one size. Look-alike: any colour and size, the same colour in the other size,
+    then near colours, then the rest."""
+    if palette not in PALETTES:
+        raise ValueError(f"Unknown palette {palette!r}; use one of {list(PALETTES)}.")
     names = list(COLORS)
-    if not lookalike:
+    if palette == "near":
+        target = names[rng.integers(PLAIN_TARGET_COLORS)]
+        near = list(NEAR_COLORS[target])
+        rng.shuffle(near)
+        rest = [c for c in names if c != target and c not in near]
+        rng.shuffle(rest)
+        return tuple(ObjectSpec(c, None) for c in [target, *near, *rest][: n_distractors + 1])
+    if palette == "distinct":
         n, n_targets = n_distractors + 1, len(plain_targets(n_distractors))
         if n == n_targets:
             picked = rng.permutation(n)  # every colour in the scene can be the target
@@ -218,7 +236,7 @@ def sample_layout(
     rng: np.random.Generator,
     family: str,
     n_distractors: int,
-    lookalike: bool,
+    palette: str,
     spread: float = 1.0,
     offset: tuple[float, float] = (0.0, 0.0),
 ) -> Layout:
@@ -228,7 +246,7 @@ def sample_layout(
     The layout perturbation packs objects tighter (``spread`` < 1 scales the minimum separation)
     and shifts the sampling region by ``offset`` (at most ``LAYOUT_SHIFT``, still on the table).
     """
-    objects = sample_objects(rng, n_distractors, lookalike)
+    objects = sample_objects(rng, n_distractors, palette)
     n_points = len(objects) + (1 if family == "pick_place" else 0)
     sep = MIN_SEPARATION * spread
     pts = _sample_points(rng, n_points, sep, np.asarray(offset, dtype=float))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..envs.tasks import COLORS, PERTURBATIONS, parse_task, plain_targets
+from ..envs.tasks import COLORS, PERTURBATIONS, PLAIN_TARGET_COLORS, parse_task, plain_targets
 
 GUIDANCE_SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 8.0)
 UNCOND_MODES = ("background", "black", "erase", "gray_mask")
@@ -31,6 +31,10 @@ class Setting:
         if self.task.endswith("_lookalike"):
             scene = (f"{self.num_distractors} look-alike distractors (the target's colour in the other size, "
                      f"then near colours); the instruction names a size and any of {len(COLORS)} colours")
+        elif self.task.endswith("_near"):
+            targets = ", ".join(list(COLORS)[:PLAIN_TARGET_COLORS])
+            scene = (f"{self.num_distractors} distractors, the target's near colours first (e.g. red: orange, "
+                     f"pink); the target is {targets} (the training words)")
         else:
             targets = ", ".join(plain_targets(self.num_distractors))
             scene = f"{self.num_distractors} distractors in distinct colours; the target is {targets}"
@@ -48,21 +52,21 @@ class Setting:
 
 
 def parse_setting(name: str) -> Setting:
-    """``nominal`` | ``d<N>`` (N distractors) | ``lookalike`` | a perturbation suite (``camera``, ...,
-    ``all``), optionally joined with ``+``: ``lookalike+d6``, ``noise+d6``."""
+    """``nominal`` | ``d<N>`` (N distractors) | ``near`` | ``lookalike`` | a perturbation suite
+    (``camera``, ..., ``all``), optionally joined with ``+``: ``lookalike+d6``, ``noise+d6``."""
     task, n, perturbation = "reach", 3, "none"
     for part in name.split("+"):
         if part == "nominal":
             continue
-        if part == "lookalike":
-            task = "reach_lookalike"
+        if part in ("near", "lookalike"):
+            task = f"reach_{part}"
         elif part.startswith("d") and part[1:].isdigit():
             n = int(part[1:])
         elif part in PERTURBATIONS and part != "none":
             perturbation = part
         else:
             raise ValueError(
-                f"Unknown setting part {part!r} in {name!r}; use nominal, d<N>, lookalike or one of "
+                f"Unknown setting part {part!r} in {name!r}; use nominal, d<N>, near, lookalike or one of "
                 f"{[p for p in PERTURBATIONS if p != 'none']}, joined with '+'."
             )
     parse_task(task)

@@ -13,7 +13,7 @@ from lerobot.envs.utils import env_to_policy_features, preprocess_observation
 import lerobot_tag  # noqa: F401  (registers tag_clutter)
 from lerobot_tag import naming
 from lerobot_tag.envs import INSTRUCTION_WORDS, TASKS, TagClutterEnvConfig, gym_id
-from lerobot_tag.envs.tasks import instruction, sample_layout
+from lerobot_tag.envs.tasks import instruction, parse_task, sample_layout
 
 
 def test_registered_in_lerobot_and_gym():
@@ -79,9 +79,9 @@ def test_bad_config_names_the_fix(kwargs, fix):
 def test_instruction_words_cover_every_instruction():
     words = set(INSTRUCTION_WORDS)
     for task in TASKS:
-        family, lookalike = task.removesuffix("_lookalike"), task.endswith("_lookalike")
+        family, palette = parse_task(task)
         for seed in range(30):
-            layout = sample_layout(np.random.default_rng(seed), family, 6, lookalike)
+            layout = sample_layout(np.random.default_rng(seed), family, 6, palette)
             assert set(instruction(family, layout.target).split()) <= words
             # The instruction names exactly one object in the scene.
             phrases = [o.phrase for o in layout.objects]

@@ -18,6 +18,9 @@ def test_setting_description_says_what_the_scenes_hold():
     lookalike = parse_setting("lookalike+noise").description
     assert lookalike.startswith("reach_lookalike: 3 look-alike distractors") and "names a size" in lookalike
     assert lookalike.endswith("`noise` perturbation")
+    near = parse_setting("near")
+    assert near.task == "reach_near" and "near colours first" in near.description
+    assert near.description.endswith("the target is red, green, blue, yellow (the training words)")
 
 
 def test_parse_setting_names_the_valid_parts():
