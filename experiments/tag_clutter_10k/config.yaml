@@ -37,9 +37,12 @@ eval_seed: 100000
 # clutter setting. Every other setting gets w = 1 and w = 1.25 with the background only.
 # This recipe's own baseline sweep (seed 1) ranks the same two first: d6 31%, lookalike 31%, then
 # texture 15%, lighting 14%, the rest 4-6%.
+# near (look-alike colours around a target named in the training words; added after the sweep because
+# lookalike's instructions name sizes and colours no training demonstration used) came third for
+# this baseline, 23% (seed 1), so it gets the suite cells.
 eval:
   grid_settings: [d6, lookalike]
-  suite_settings: [nominal, camera, lighting, texture, noise, layout]
+  suite_settings: [nominal, near, camera, lighting, texture, noise, layout]
   guidance_scales: [1.0, 1.25, 1.5, 2.0, 3.0, 8.0]
   uncond_modes: [background, black, erase, gray_mask]
   suite_scales: [1.0, 1.25]
