@@ -1,8 +1,11 @@
 # The TAG experiment on tag_clutter: lerobot-tag-experiment --config_path=experiments/tag_clutter/config.yaml
 # Checkpoints, datasets and logs go to output_dir (not committed); one JSON per evaluated cell goes
-# to results_dir (committed), from which docs/results.md is generated.
+# to results_dir (committed), from which docs/results_5k.md is generated. The second recipe,
+# experiments/tag_clutter_10k/config.yaml, trains twice as long; its page is docs/results.md.
 output_dir: outputs/experiment
 results_dir: experiments/tag_clutter/results
+docs_path: docs/results_5k.md
+images_dir: docs/images/5k
 # Training data: 600 scripted-expert demonstrations of reach among 4 distinct colours.
 train_setting: nominal
 image_size: 64

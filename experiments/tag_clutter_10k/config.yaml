@@ -4,11 +4,12 @@
 # demonstrations too (same record_seed; the frame store holds the same frames as image features).
 #   lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml
 # Checkpoints, datasets and logs go to output_dir (not committed); one JSON per evaluated cell goes
-# to results_dir (committed), from which docs/results_10k.md is generated.
+# to results_dir (committed), from which docs/results.md is generated (the first recipe's page is
+# docs/results_5k.md).
 output_dir: outputs/experiment10k
 results_dir: experiments/tag_clutter_10k/results
-docs_path: docs/results_10k.md
-images_dir: docs/images/10k
+docs_path: docs/results.md
+images_dir: docs/images
 # Training data: 600 scripted-expert demonstrations of reach among 4 distinct colours.
 train_setting: nominal
 image_size: 64

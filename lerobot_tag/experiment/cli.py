@@ -4,7 +4,9 @@ Every step is a project or LeRobot CLI (``lerobot-tag-record``, ``lerobot-train`
 each is skipped when its output exists and training resumes from its last checkpoint, so the
 experiment can run across several sessions. Checkpoints and logs go to ``output_dir`` (not
 committed); one small JSON per evaluation cell goes to ``results_dir`` (committed), from which
-``docs/results.md`` and its plots are generated.
+``docs_path`` and its plots are generated. The defaults keep everything under ``output_dir``, so a run
+without ``--config_path`` never writes into a committed recipe's results or page (the recipes are
+``experiments/*/config.yaml``).
 
     lerobot-tag-experiment --stages='[train]' --seeds='[1]' --counterfactual_probs='[0.1]'
     lerobot-tag-experiment --stages='[eval,report]' --eval.suite_settings='[d6,camera]'
@@ -41,7 +43,7 @@ class TrainSpec:
 @dataclass
 class ExperimentConfig:
     output_dir: str = "outputs/experiment"
-    results_dir: str = "experiments/tag_clutter/results"
+    results_dir: str = "outputs/experiment/results"
     stages: list[str] = field(default_factory=lambda: list(STAGES))
     # Training data: scripted-expert demonstrations of this setting.
     train_setting: str = "nominal"
@@ -58,8 +60,8 @@ class ExperimentConfig:
     eval_batch_size: int = 50
     # Held out: recording uses seeds record_seed .. record_seed + ~1.5 * num_episodes.
     eval_seed: int = 100_000
-    docs_path: str = "docs/results.md"
-    images_dir: str = "docs/images"
+    docs_path: str = "outputs/experiment/results.md"
+    images_dir: str = "outputs/experiment/images"
 
     def __post_init__(self):
         bad = [s for s in self.stages if s not in STAGES]

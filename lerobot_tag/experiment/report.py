@@ -19,8 +19,8 @@ from pathlib import Path
 
 from .plan import parse_setting
 
-DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter/results", "docs/results.md", "docs/images"
-DEFAULT_CONFIG = "experiments/tag_clutter/config.yaml"
+DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter_10k/results", "docs/results.md", "docs/images"
+DEFAULT_CONFIG = "experiments/tag_clutter_10k/config.yaml"
 
 RATES = ("is_success", "wrong_object", "near_miss")
 RATE_TITLES = {"is_success": "success", "wrong_object": "wrong object", "near_miss": "near miss"}
