@@ -318,32 +318,65 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
     settings = _grid_settings(stats)
     if not settings:
         return False
-    fig, axes = plt.subplots(1, len(settings), figsize=(5.5 * len(settings), 4), squeeze=False)
-    for ax, setting in zip(axes[0], settings, strict=True):
-        for prob in sorted({s.prob for s in stats if s.prob > 0}):
-            cells = [s for s in stats if s.setting == setting and s.prob == prob]
-            unguided = next((s for s in cells if s.scale == 1.0), None)
-            for mode in sorted({s.mode for s in cells if s.mode}):
-                curve = sorted(([unguided] if unguided else []) + [s for s in cells if s.mode == mode],
-                               key=lambda s: s.scale)
-                x = [s.scale for s in curve]
-                y = [100 * s.rate("is_success") for s in curve]
-                err = [[100 * (s.rate("is_success") - s.interval("is_success")[0]) for s in curve],
-                       [100 * (s.interval("is_success")[1] - s.rate("is_success")) for s in curve]]
-                ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=f"{mode} (p={prob:g})")
+    # A second row draws each training seed apart when a curve pools several: pooled rates can hide
+    # seeds that behave differently (one that grounds, one that does not).
+    several = any(len(s.seeds) > 1 for s in stats if s.setting in settings and s.prob > 0)
+    rows = 2 if several else 1
+    fig, axes = plt.subplots(rows, len(settings), figsize=(5.5 * len(settings), 4 * rows), squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    styles = ["-", "--", ":", "-."]
+    for col, setting in enumerate(settings):
+        ax = axes[0][col]
+        curves = _mode_curves(stats, setting)
+        for i, (prob, mode, curve) in enumerate(curves):
+            x = [s.scale for s in curve]
+            y = [100 * s.rate("is_success") for s in curve]
+            err = [[100 * (s.rate("is_success") - s.interval("is_success")[0]) for s in curve],
+                   [100 * (s.interval("is_success")[1] - s.rate("is_success")) for s in curve]]
+            ax.errorbar(x, y, yerr=err, marker="o", capsize=3, color=colours[i % len(colours)],
+                        label=f"{mode} (p={prob:g})")
         base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
         if base is not None:
             ax.axhline(100 * base.rate("is_success"), color="gray", ls="--", label="baseline (prob 0, w=1)")
-        ax.set_xscale("log")
-        ticks = sorted({s.scale for s in stats if s.setting == setting})
-        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
-        ax.minorticks_off()
-        ax.set_xlabel("guidance scale w")
-        ax.set_ylabel("success % (95% Wilson CI)")
-        ax.set_title(setting)
-        ax.legend(fontsize=8)
+        _scale_axes(ax, stats, setting, "success % (95% Wilson CI)", setting)
+        if several:
+            ax = axes[1][col]
+            seeds = sorted({seed for _, _, curve in curves for s in curve for seed in s.seeds})
+            if len(seeds) < 2:
+                ax.axis("off")
+                ax.text(0.5, 0.5, f"{setting}: one training seed, the curve above", ha="center",
+                        transform=ax.transAxes)
+                continue
+            for i, (prob, mode, curve) in enumerate(curves):
+                for j, seed in enumerate(seeds):
+                    points = [(s.scale, 100 * s.per_seed_success[seed]) for s in curve if seed in s.per_seed_success]
+                    ax.plot(*zip(*points, strict=True), marker=".", color=colours[i % len(colours)],
+                            ls=styles[j % len(styles)], label=f"{mode}, seed {seed}" if i == 0 or j == 0 else None)
+            _scale_axes(ax, stats, setting, "success % (100 episodes per seed)", f"{setting}: each training seed")
     _save(fig, path)
     return True
+
+
+def _mode_curves(stats: list[CellStats], setting: str) -> list[tuple[float, str, list[CellStats]]]:
+    """(prob, mode, cells by scale with the unguided cell first) for each guided run of a setting."""
+    out = []
+    for prob in sorted({s.prob for s in stats if s.prob > 0}):
+        cells = [s for s in stats if s.setting == setting and s.prob == prob]
+        unguided = [s for s in cells if s.scale == 1.0]
+        for mode in sorted({s.mode for s in cells if s.mode}):
+            out.append((prob, mode, sorted(unguided + [s for s in cells if s.mode == mode], key=lambda s: s.scale)))
+    return out
+
+
+def _scale_axes(ax, stats: list[CellStats], setting: str, ylabel: str, title: str) -> None:
+    ax.set_xscale("log")
+    ticks = sorted({s.scale for s in stats if s.setting == setting})
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.minorticks_off()
+    ax.set_xlabel("guidance scale w")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=7)
 
 
 def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:

@@ -116,3 +116,20 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
 def test_report_without_results_names_the_fix(tmp_path):
     with pytest.raises(FileNotFoundError, match="lerobot-tag-experiment --stages='\\[eval\\]'"):
         write_report(tmp_path, tmp_path / "r.md", tmp_path)
+
+
+def test_scale_plot_adds_a_row_per_seed_only_when_a_curve_pools_seeds(tmp_path):
+    from PIL import Image
+
+    from lerobot_tag.experiment.report import plot_scale_curves
+
+    heights = {}
+    for seeds in ((1,), (1, 2)):
+        root = tmp_path / f"seeds{len(seeds)}"
+        for seed in seeds:
+            for scale in (1.0, 1.25, 2.0, 8.0):
+                _cell(root, 0.1, seed, "d6", scale, "background", 0.8 if seed == 1 else 0.1)
+        path = root / "curve.png"
+        assert plot_scale_curves(pool(load_cells(root)), path)
+        heights[len(seeds)] = Image.open(path).size[1]
+    assert heights[2] > 1.8 * heights[1]  # pooled curves on top, each seed's below
