@@ -195,14 +195,26 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
     by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
     settings = _settings(stats)
     titles = [_series_label(p, w, m) for p, w, m in columns]
-    lines = ["| setting | " + " | ".join(titles) + " |", "|---" * (len(columns) + 1) + "|"]
+    # The seed sets side by side: a row that pools other seeds per arm is not a matched comparison.
+    arms = sorted({p for p, _, _ in columns}, key=lambda p: (p != 0, p))
+    seeds_title = "training seeds (" + " / ".join("baseline" if p == 0 else f"tag p={p:g}" for p in arms) + ")"
+    lines = ["| setting | " + " | ".join(titles) + f" | {seeds_title} |", "|---" * (len(columns) + 2) + "|"]
     for name in settings:
         cells = []
         for p, w, m in columns:
             s = by.get((name, p, w, m))
             cells.append("—" if s is None else f"{s.fmt('is_success')} / {100 * s.rate('wrong_object'):.0f}")
+        seeds = [by.get((name, p, 1.0, None)) for p in arms]
+        cells.append(" / ".join("—" if s is None else ", ".join(map(str, s.seeds)) for s in seeds))
         lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
     return lines
+
+
+def _unmatched(base: CellStats, tag: CellStats) -> str:
+    """A note when two arms' cells pool different training seeds (seeds differ more than arms may)."""
+    if base.seeds == tag.seeds:
+        return ""
+    return f"; unmatched training seeds: baseline {list(base.seeds)}, tag_pi0 {list(tag.seeds)}"
 
 
 def sweep_ranking(stats: list[CellStats]) -> list[str]:
@@ -295,10 +307,12 @@ def comparison(stats: list[CellStats]) -> list[str]:
                 lines.append(
                     f"- Training with the swap, unguided (the paper trains every model with it, so it makes no "
                     f"claim here): success baseline {_pct(base, 'is_success')}, tag_pi0 "
-                    f"{_pct(unguided, 'is_success')}: {_points(base, unguided, 'is_success')}."
+                    f"{_pct(unguided, 'is_success')}: {_points(base, unguided, 'is_success')}"
+                    f"{_unmatched(base, unguided)}."
                 )
             wrong = [] if base is None else [f"baseline {_pct(base, 'wrong_object')}"]
-            swap = "" if base is None else f" (training with the swap: {_points(base, unguided, 'wrong_object')})"
+            swap = "" if base is None else (f" (training with the swap: {_points(base, unguided, 'wrong_object')}"
+                                            f"{_unmatched(base, unguided)})")
             wrong += [f"tag_pi0 unguided {_pct(unguided, 'wrong_object')}{swap}",
                       (f"at its most successful guided cell ({best.label}) {_pct(best, 'wrong_object')} "
                        f"(guidance: {_points(unguided, best, 'wrong_object')})")]

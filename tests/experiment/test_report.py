@@ -133,3 +133,20 @@ def test_scale_plot_adds_a_row_per_seed_only_when_a_curve_pools_seeds(tmp_path):
         assert plot_scale_curves(pool(load_cells(root)), path)
         heights[len(seeds)] = Image.open(path).size[1]
     assert heights[2] > 1.8 * heights[1]  # pooled curves on top, each seed's below
+
+
+def test_report_flags_arms_that_pool_different_training_seeds(tmp_path):
+    for seed in (1, 2):
+        for setting in ("nominal", "camera"):
+            _cell(tmp_path, 0.0, seed, setting, 1.0, None, 0.3)
+        for scale in (1.0, 1.25):
+            _cell(tmp_path, 0.1, seed, "nominal", scale, "background", 0.5)
+    for scale in (1.0, 1.25):  # tag_pi0 seed 2 not yet evaluated on camera
+        _cell(tmp_path, 0.1, 1, "camera", scale, "background", 0.9)
+    text = write_report(tmp_path, tmp_path / "docs" / "results.md", tmp_path / "docs" / "images")
+    assert "| `camera` | 30.0 [21, 41] / 0 | 90.0 [77, 96] / 0 | 90.0 [77, 96] / 0 | 1, 2 / 1 |" in text
+    assert "| `nominal` | 30.0 [21, 41] / 0 | 50.0 [39, 61] / 0 | 50.0 [39, 61] / 0 | 1, 2 / 1, 2 |" in text
+    swap_lines = [line for line in text.splitlines() if line.startswith("- Training with the swap")]
+    assert len(swap_lines) == 2
+    assert "unmatched" not in swap_lines[0]  # nominal
+    assert swap_lines[1].endswith("; unmatched training seeds: baseline [1, 2], tag_pi0 [1].")  # camera
