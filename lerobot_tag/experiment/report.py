@@ -366,7 +366,7 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
                     points = [(s.scale, 100 * s.per_seed_success[seed]) for s in curve if seed in s.per_seed_success]
                     ax.plot(*zip(*points, strict=True), marker=".", color=colours[i % len(colours)],
                             ls=styles[j % len(styles)], label=f"{mode}, seed {seed}" if i == 0 or j == 0 else None)
-            _scale_axes(ax, stats, setting, "success % (100 episodes per seed)", f"{setting}: each training seed")
+            _scale_axes(ax, stats, setting, "success % (each seed alone)", f"{setting}: each training seed")
     _save(fig, path)
     return True
 
