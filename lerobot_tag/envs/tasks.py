@@ -44,6 +44,7 @@ COLORS: dict[str, tuple[float, float, float]] = {
     "pink": (0.95, 0.50, 0.70),
 }
 PLAIN_TARGET_COLORS = 4
+TARGET_COLORS = tuple(COLORS)[:PLAIN_TARGET_COLORS]  # what a plain or near instruction can name
 # Look-alike families: near colours of one hue, plus the same colour in two sizes.
 NEAR_COLORS: dict[str, tuple[str, ...]] = {
     "red": ("orange", "pink"),
@@ -177,7 +178,7 @@ def instruction(family: str, target: ObjectSpec) -> str:
 
 def plain_targets(n_distractors: int) -> tuple[str, ...]:
     """The colours a plain scene with ``n_distractors`` can name as its target."""
-    return tuple(COLORS)[: min(n_distractors + 1, PLAIN_TARGET_COLORS)]
+    return TARGET_COLORS[: n_distractors + 1]
 
 
 def sample_objects(rng: np.random.Generator, n_distractors: int, palette: str) -> tuple[ObjectSpec, ...]:
@@ -189,7 +190,7 @@ def sample_objects(rng: np.random.Generator, n_distractors: int, palette: str) -
         raise ValueError(f"Unknown palette {palette!r}; use one of {list(PALETTES)}.")
     names = list(COLORS)
     if palette == "near":
-        target = names[rng.integers(PLAIN_TARGET_COLORS)]
+        target = TARGET_COLORS[rng.integers(len(TARGET_COLORS))]
         near = list(NEAR_COLORS[target])
         rng.shuffle(near)
         rest = [c for c in names if c != target and c not in near]

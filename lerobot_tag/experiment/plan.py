@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..envs.tasks import COLORS, PERTURBATIONS, PLAIN_TARGET_COLORS, parse_task, plain_targets
+from ..envs.tasks import COLORS, PALETTES, PERTURBATIONS, TARGET_COLORS, parse_task, plain_targets
 
 GUIDANCE_SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 8.0)
 UNCOND_MODES = ("background", "black", "erase", "gray_mask")
@@ -28,11 +28,12 @@ class Setting:
     @property
     def description(self) -> str:
         """What the scenes hold, for a report: distractors, which words are named, the suite."""
-        if self.task.endswith("_lookalike"):
+        palette = parse_task(self.task)[1]
+        if palette == "lookalike":
             scene = (f"{self.num_distractors} look-alike distractors (the target's colour in the other size, "
                      f"then near colours); the instruction names a size and any of {len(COLORS)} colours")
-        elif self.task.endswith("_near"):
-            targets = ", ".join(list(COLORS)[:PLAIN_TARGET_COLORS])
+        elif palette == "near":
+            targets = ", ".join(TARGET_COLORS)
             scene = (f"{self.num_distractors} distractors, the target's near colours first (e.g. red: orange, "
                      f"pink); the target is {targets} (the training words)")
         else:
@@ -58,7 +59,7 @@ def parse_setting(name: str) -> Setting:
     for part in name.split("+"):
         if part == "nominal":
             continue
-        if part in ("near", "lookalike"):
+        if part in PALETTES and part != "distinct":
             task = f"reach_{part}"
         elif part.startswith("d") and part[1:].isdigit():
             n = int(part[1:])
