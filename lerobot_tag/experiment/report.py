@@ -9,139 +9,17 @@ comparison at the end is computed from the same numbers, so it says what they sh
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import sys
 from collections import defaultdict
-from dataclasses import dataclass
 from pathlib import Path
 
+from .cells import RATES, CellStats, grid_settings_of, load_cells, matched_seeds, pool, settings_of
+from .claims import comparison
 from .plan import parse_setting
 
 DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter_10k/results", "docs/results.md", "docs/images"
 DEFAULT_CONFIG = "experiments/tag_clutter_10k/config.yaml"
-
-RATES = ("is_success", "wrong_object", "near_miss")
-RATE_TITLES = {"is_success": "success", "wrong_object": "wrong object", "near_miss": "near miss"}
-STATIC_MODES = ("background", "black")
-REALTIME_MODES = ("erase", "gray_mask", "black_mask")
-PAPER_BEST_SCALE = 1.25
-Z95 = 1.959964
-
-
-def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial rate (sound at 0% and 100%, unlike the normal one)."""
-    if n <= 0:
-        raise ValueError("wilson() needs at least one trial")
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-@dataclass
-class CellStats:
-    """One cell pooled over training seeds."""
-
-    setting: str
-    prob: float
-    scale: float
-    mode: str | None
-    n: int
-    seeds: tuple[int, ...]
-    counts: dict[str, int]
-    per_seed_success: dict[int, float]
-    process_mean: float
-    process_half: float
-
-    def rate(self, key: str) -> float:
-        return self.counts[key] / self.n
-
-    def interval(self, key: str) -> tuple[float, float]:
-        return wilson(self.counts[key], self.n)
-
-    def fmt(self, key: str) -> str:
-        lo, hi = self.interval(key)
-        return f"{100 * self.rate(key):.1f} [{100 * lo:.0f}, {100 * hi:.0f}]"
-
-    @property
-    def label(self) -> str:
-        if self.scale == 1.0:
-            return "w = 1 (no guidance)"
-        return f"w = {self.scale:g}, {self.mode}"
-
-
-def load_cells(results_dir: Path) -> list[dict]:
-    files = sorted(results_dir.glob("*/*/*.json"))
-    if not files:
-        raise FileNotFoundError(
-            f"No evaluation results under {results_dir}; run lerobot-tag-experiment --stages='[eval]' first."
-        )
-    return [json.loads(f.read_text()) for f in files]
-
-
-def _cell_key(c: dict) -> tuple:
-    """(setting, training prob, scale, mode) of a result file; w = 1 has no mode."""
-    mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
-    return c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode
-
-
-def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:
-    """Keep, per (setting, training prob), only the training seeds evaluated on every cell of that
-    group, so that no comparison sets one seed set against another (seeds differ far more than
-    guidance scales do). Returns (kept, left out)."""
-    seeds: dict[tuple, dict[tuple, set[int]]] = defaultdict(lambda: defaultdict(set))
-    for c in cells:
-        key = _cell_key(c)
-        seeds[key[:2]][key[2:]].add(c["train_seed"])
-    common = {g: set.intersection(*by_cell.values()) for g, by_cell in seeds.items()}
-    kept: list[dict] = []
-    left_out: list[dict] = []
-    for c in cells:
-        (kept if c["train_seed"] in common[_cell_key(c)[:2]] else left_out).append(c)
-    return kept, left_out
-
-
-def pool(cells: list[dict]) -> list[CellStats]:
-    groups: dict[tuple, list[dict]] = defaultdict(list)
-    for c in cells:
-        groups[_cell_key(c)].append(c)
-    out = []
-    for (setting, prob, scale, mode), group in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
-        episodes = [e for c in group for e in c["episodes"]]
-        scores = [float(e["process_score"]) for e in episodes]
-        n = len(episodes)
-        mean = sum(scores) / n
-        var = sum((s - mean) ** 2 for s in scores) / max(n - 1, 1)
-        out.append(CellStats(
-            setting=setting, prob=prob, scale=scale, mode=mode, n=n,
-            seeds=tuple(sorted(c["train_seed"] for c in group)),
-            counts={k: sum(bool(e[k]) for e in episodes) for k in RATES},
-            per_seed_success={c["train_seed"]: sum(e["is_success"] for e in c["episodes"]) / len(c["episodes"])
-                              for c in group},
-            process_mean=mean, process_half=Z95 * math.sqrt(var / n),
-        ))
-    return out
-
-
-def _setting_order(setting: str) -> tuple:
-    return setting != "nominal", setting  # nominal first, then by name
-
-
-def _settings(stats: list[CellStats]) -> list[str]:
-    return sorted({s.setting for s in stats}, key=_setting_order)
-
-
-def _grid_settings(stats: list[CellStats]) -> list[str]:
-    """Settings with a guidance sweep: more than two guided cells."""
-    return [n for n in _settings(stats) if sum(s.setting == n and s.scale != 1.0 for s in stats) > 2]
-
-
-def _sort_key(key: tuple) -> tuple:
-    setting, prob, scale, mode = key
-    return (*_setting_order(setting), -prob, scale, mode or "")
 
 
 def _row(s: CellStats, first: str) -> str:
@@ -161,7 +39,7 @@ def _training_name(prob: float) -> str:
 
 def grid_tables(stats: list[CellStats]) -> list[str]:
     lines = []
-    for setting in _grid_settings(stats):
+    for setting in grid_settings_of(stats):
         lines += [f"### Guidance sweep: `{setting}`", "", HEADER.format(first="training, guidance")]
         for s in stats:
             if s.setting == setting:
@@ -193,7 +71,7 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
             columns.append(key)
     columns.sort(key=lambda k: (-k[0] if k[0] == 0 else 1, k[1]))
     by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
-    settings = _settings(stats)
+    settings = settings_of(stats)
     titles = [_series_label(p, w, m) for p, w, m in columns]
     # The seed sets side by side: a row that pools other seeds per arm is not a matched comparison.
     arms = sorted({p for p, _, _ in columns}, key=lambda p: (p != 0, p))
@@ -210,13 +88,6 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
     return lines
 
 
-def _unmatched(base: CellStats, tag: CellStats) -> str:
-    """A note when two arms' cells pool different training seeds (seeds differ more than arms may)."""
-    if base.seeds == tag.seeds:
-        return ""
-    return f"; unmatched training seeds: baseline {list(base.seeds)}, tag_pi0 {list(tag.seeds)}"
-
-
 def sweep_ranking(stats: list[CellStats]) -> list[str]:
     """The baseline sweep the guidance grid's settings are picked from: settings ranked by the
     baseline's wrong-object rate at w = 1 (where grounding fails, TAG has something to fix)."""
@@ -230,106 +101,13 @@ def sweep_ranking(stats: list[CellStats]) -> list[str]:
              f"seed(s), {base[0].n} episodes each): {ranked}."), ""]
 
 
-def _best(stats: list[CellStats], setting: str, prob: float, modes) -> CellStats | None:
-    cand = [s for s in stats if s.setting == setting and s.prob == prob and s.mode in modes]
-    return max(cand, key=lambda s: s.rate("is_success"), default=None)
-
-
-def _pct(s: CellStats, key: str) -> str:
-    lo, hi = s.interval(key)
-    return f"{100 * s.rate(key):.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
-
-
-def _apart(a: CellStats, b: CellStats, key: str) -> bool:
-    (alo, ahi), (blo, bhi) = a.interval(key), b.interval(key)
-    return not (alo <= bhi and blo <= ahi)
-
-
-def _overlap(a: CellStats, b: CellStats, key: str) -> str:
-    return "the CIs are apart" if _apart(a, b, key) else "the CIs overlap"
-
-
-def _points(before: CellStats, after: CellStats, key: str) -> str:
-    d = 100 * (after.rate(key) - before.rate(key))
-    return f"{'-' if d < 0 else '+'}{abs(d):.1f} points ({_overlap(before, after, key)})"
-
-
-def _fall_off(peak: CellStats, big: CellStats) -> str:
-    """A drop from the peak counts as a fall-off only when the two success CIs are apart."""
-    if big.rate("is_success") >= peak.rate("is_success"):
-        return "does not fall off"
-    if _apart(peak, big, "is_success"):
-        return "falls off; the CIs are apart"
-    return "below the peak, but the CIs overlap: no clear fall-off"
-
-
-def comparison(stats: list[CellStats]) -> list[str]:
-    """The paper's three claims, checked against these numbers (wording follows the numbers)."""
-    lines = []
-    tag_probs = sorted({s.prob for s in stats if s.prob > 0})
-    for setting in _settings(stats):
-        for prob in tag_probs:
-            cells = [s for s in stats if s.setting == setting and s.prob == prob]
-            unguided = next((s for s in cells if s.scale == 1.0), None)
-            guided = [s for s in cells if s.scale != 1.0]
-            if unguided is None or not guided:
-                continue
-            lines.append(f"**`{setting}`, tag_pi0 p={prob:g}** (unguided success "
-                         f"{100 * unguided.rate('is_success'):.1f}%):")
-            for mode in sorted({s.mode for s in guided}):
-                curve = sorted([unguided] + [s for s in guided if s.mode == mode], key=lambda s: s.scale)
-                if len(curve) < 3:
-                    continue
-                peak = max(curve, key=lambda s: s.rate("is_success"))
-                big = curve[-1]
-                lo, hi = peak.interval("is_success")
-                vs_unguided = "" if peak is unguided else (
-                    f"; against unguided, {_overlap(unguided, peak, 'is_success')}")
-                lines.append(
-                    f"- {mode}: success peaks at w = {peak.scale:g} ({100 * peak.rate('is_success'):.1f}%, CI "
-                    f"{100 * lo:.0f}-{100 * hi:.0f}; paper: about {PAPER_BEST_SCALE}){vs_unguided}; "
-                    f"at w = {big.scale:g} it is {100 * big.rate('is_success'):.1f}% ({_fall_off(peak, big)})."
-                )
-            static = _best(stats, setting, prob, STATIC_MODES)
-            realtime = _best(stats, setting, prob, REALTIME_MODES)
-            if static and realtime:
-                verdict = "beat" if static.rate("is_success") > realtime.rate("is_success") else "do not beat"
-                lines.append(
-                    f"- Static uncond images {verdict} real-time ones: best static {static.label} "
-                    f"{100 * static.rate('is_success'):.1f}% vs best real-time {realtime.label} "
-                    f"{100 * realtime.rate('is_success'):.1f}% ({_overlap(static, realtime, 'is_success')}; "
-                    "paper: static better)."
-                )
-            base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
-            best = max(guided, key=lambda s: s.rate("is_success"))
-            # The two parts of TAG apart: the swap in training (vs the baseline), then guidance.
-            if base is not None:
-                lines.append(
-                    f"- Training with the swap, unguided (the paper trains every model with it, so it makes no "
-                    f"claim here): success baseline {_pct(base, 'is_success')}, tag_pi0 "
-                    f"{_pct(unguided, 'is_success')}: {_points(base, unguided, 'is_success')}"
-                    f"{_unmatched(base, unguided)}."
-                )
-            wrong = [] if base is None else [f"baseline {_pct(base, 'wrong_object')}"]
-            swap = "" if base is None else (f" (training with the swap: {_points(base, unguided, 'wrong_object')}"
-                                            f"{_unmatched(base, unguided)})")
-            wrong += [f"tag_pi0 unguided {_pct(unguided, 'wrong_object')}{swap}",
-                      (f"at its most successful guided cell ({best.label}) {_pct(best, 'wrong_object')} "
-                       f"(guidance: {_points(unguided, best, 'wrong_object')})")]
-            lines.append(f"- Wrong-object executions: {'; '.join(wrong)}. Paper: TAG reduces them.")
-            lines.append("")
-    empty = ("Not enough cells yet to compare: each claim needs an unguided tag_pi0 cell and a guided one "
-             "(two guided scales of a mode for the guidance-scale curve).")
-    return lines or [empty, ""]
-
-
 def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = _grid_settings(stats)
+    settings = grid_settings_of(stats)
     if not settings:
         return False
     # A second row draws each training seed apart when a curve pools several: pooled rates can hide
@@ -399,7 +177,7 @@ def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = _settings(stats)
+    settings = settings_of(stats)
     series = sorted({(s.prob, s.scale, s.mode) for s in stats if s.scale == 1.0 or s.mode == mode},
                     key=lambda k: (k[0] != 0, k[1]))
     if len(settings) < 2 or not series:
@@ -439,7 +217,7 @@ def _runs_line(stats: list[CellStats]) -> str:
 def settings_section(stats: list[CellStats], train_setting: str | None) -> list[str]:
     """What each evaluated setting is, and which one the training demonstrations come from."""
     lines = ["### Settings", "", "| setting | scenes |", "|---|---|"]
-    for name in _settings(stats):
+    for name in settings_of(stats):
         note = " (the training distribution)" if name == train_setting else ""
         lines.append(f"| `{name}` | {parse_setting(name).description}{note} |")
     return lines + [""]

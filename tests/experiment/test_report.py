@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from lerobot_tag.experiment.report import load_cells, pool, render, wilson, write_report
+from lerobot_tag.experiment.cells import load_cells, pool, wilson
+from lerobot_tag.experiment.report import render, write_report
 
 
 def test_wilson_matches_the_closed_form_and_stays_in_bounds():

@@ -1,0 +1,151 @@
+"""Evaluation cells pooled over training seeds, and the interval arithmetic every comparison uses.
+
+One JSON per (run, setting, guidance cell) holds its episodes; a ``CellStats`` pools the episodes of
+every training seed of a cell. Rates carry 95% Wilson intervals (sound at 0% and 100%); the process
+score a normal-approximation one. Two rates differ, on this page's terms, only when their intervals
+are apart.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+RATES = ("is_success", "wrong_object", "near_miss")
+Z95 = 1.959964
+
+
+def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial rate (sound at 0% and 100%, unlike the normal one)."""
+    if n <= 0:
+        raise ValueError("wilson() needs at least one trial")
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass
+class CellStats:
+    """One cell pooled over training seeds."""
+
+    setting: str
+    prob: float
+    scale: float
+    mode: str | None
+    n: int
+    seeds: tuple[int, ...]
+    counts: dict[str, int]
+    per_seed_success: dict[int, float]
+    process_mean: float
+    process_half: float
+
+    def rate(self, key: str) -> float:
+        return self.counts[key] / self.n
+
+    def interval(self, key: str) -> tuple[float, float]:
+        return wilson(self.counts[key], self.n)
+
+    def fmt(self, key: str) -> str:
+        lo, hi = self.interval(key)
+        return f"{100 * self.rate(key):.1f} [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+    @property
+    def label(self) -> str:
+        if self.scale == 1.0:
+            return "w = 1 (no guidance)"
+        return f"w = {self.scale:g}, {self.mode}"
+
+
+def load_cells(results_dir: Path) -> list[dict]:
+    files = sorted(results_dir.glob("*/*/*.json"))
+    if not files:
+        raise FileNotFoundError(
+            f"No evaluation results under {results_dir}; run lerobot-tag-experiment --stages='[eval]' first."
+        )
+    return [json.loads(f.read_text()) for f in files]
+
+
+def _cell_key(c: dict) -> tuple:
+    """(setting, training prob, scale, mode) of a result file; w = 1 has no mode."""
+    mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
+    return c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode
+
+
+def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:
+    """Keep, per (setting, training prob), only the training seeds evaluated on every cell of that
+    group, so that no comparison sets one seed set against another (seeds differ far more than
+    guidance scales do). Returns (kept, left out)."""
+    seeds: dict[tuple, dict[tuple, set[int]]] = defaultdict(lambda: defaultdict(set))
+    for c in cells:
+        key = _cell_key(c)
+        seeds[key[:2]][key[2:]].add(c["train_seed"])
+    common = {g: set.intersection(*by_cell.values()) for g, by_cell in seeds.items()}
+    kept: list[dict] = []
+    left_out: list[dict] = []
+    for c in cells:
+        (kept if c["train_seed"] in common[_cell_key(c)[:2]] else left_out).append(c)
+    return kept, left_out
+
+
+def pool(cells: list[dict]) -> list[CellStats]:
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for c in cells:
+        groups[_cell_key(c)].append(c)
+    out = []
+    for (setting, prob, scale, mode), group in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
+        episodes = [e for c in group for e in c["episodes"]]
+        scores = [float(e["process_score"]) for e in episodes]
+        n = len(episodes)
+        mean = sum(scores) / n
+        var = sum((s - mean) ** 2 for s in scores) / max(n - 1, 1)
+        out.append(CellStats(
+            setting=setting, prob=prob, scale=scale, mode=mode, n=n,
+            seeds=tuple(sorted(c["train_seed"] for c in group)),
+            counts={k: sum(bool(e[k]) for e in episodes) for k in RATES},
+            per_seed_success={c["train_seed"]: sum(e["is_success"] for e in c["episodes"]) / len(c["episodes"])
+                              for c in group},
+            process_mean=mean, process_half=Z95 * math.sqrt(var / n),
+        ))
+    return out
+
+
+def _setting_order(setting: str) -> tuple:
+    return setting != "nominal", setting  # nominal first, then by name
+
+
+def settings_of(stats: list[CellStats]) -> list[str]:
+    return sorted({s.setting for s in stats}, key=_setting_order)
+
+
+def grid_settings_of(stats: list[CellStats]) -> list[str]:
+    """Settings with a guidance sweep: more than two guided cells."""
+    return [n for n in settings_of(stats) if sum(s.setting == n and s.scale != 1.0 for s in stats) > 2]
+
+
+def _sort_key(key: tuple) -> tuple:
+    setting, prob, scale, mode = key
+    return (*_setting_order(setting), -prob, scale, mode or "")
+
+
+def pct(s: CellStats, key: str) -> str:
+    lo, hi = s.interval(key)
+    return f"{100 * s.rate(key):.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def apart(a: CellStats, b: CellStats, key: str) -> bool:
+    (alo, ahi), (blo, bhi) = a.interval(key), b.interval(key)
+    return not (alo <= bhi and blo <= ahi)
+
+
+def overlap(a: CellStats, b: CellStats, key: str) -> str:
+    return "the CIs are apart" if apart(a, b, key) else "the CIs overlap"
+
+
+def points(before: CellStats, after: CellStats, key: str) -> str:
+    d = 100 * (after.rate(key) - before.rate(key))
+    return f"{'-' if d < 0 else '+'}{abs(d):.1f} points ({overlap(before, after, key)})"
