@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 RATES = ("is_success", "wrong_object", "near_miss")
@@ -43,6 +43,9 @@ class CellStats:
     per_seed_success: dict[int, float]
     process_mean: float
     process_half: float
+    # (training seed, episode seed, instruction) -> that episode's outcomes: every cell of a training
+    # seed runs the same scenes with the same sampling noise, so two cells can be compared scene by scene.
+    outcomes: dict[tuple, dict[str, bool]] = field(default_factory=dict)
 
     def rate(self, key: str) -> float:
         return self.counts[key] / self.n
@@ -110,6 +113,8 @@ def pool(cells: list[dict]) -> list[CellStats]:
             per_seed_success={c["train_seed"]: sum(e["is_success"] for e in c["episodes"]) / len(c["episodes"])
                               for c in group},
             process_mean=mean, process_half=Z95 * math.sqrt(var / n),
+            outcomes={(c["train_seed"], e["episode_seed"], e["instruction"]): {k: bool(e[k]) for k in RATES}
+                      for c in group for e in c["episodes"]},
         ))
     return out
 
@@ -149,3 +154,32 @@ def overlap(a: CellStats, b: CellStats, key: str) -> str:
 def points(before: CellStats, after: CellStats, key: str) -> str:
     d = 100 * (after.rate(key) - before.rate(key))
     return f"{'-' if d < 0 else '+'}{abs(d):.1f} points ({overlap(before, after, key)})"
+
+
+@dataclass(frozen=True)
+class Paired:
+    """Two cells scene by scene: episodes where ``key`` is true only after (gained) or only before (lost)."""
+
+    gained: int
+    lost: int
+    pairs: int
+
+    @property
+    def p_value(self) -> float:
+        """Exact two-sided sign (McNemar) test on the discordant scenes: under no effect each discordant
+        scene is equally likely to go either way."""
+        n, k = self.gained + self.lost, min(self.gained, self.lost)
+        if n == 0:
+            return 1.0
+        return min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n)
+
+    def __add__(self, other: Paired) -> Paired:
+        return Paired(self.gained + other.gained, self.lost + other.lost, self.pairs + other.pairs)
+
+
+def paired(before: CellStats, after: CellStats, key: str) -> Paired:
+    """Compare two cells on the scenes both ran (same training seed, episode seed and instruction)."""
+    common = before.outcomes.keys() & after.outcomes.keys()
+    gained = sum(after.outcomes[k][key] and not before.outcomes[k][key] for k in common)
+    lost = sum(before.outcomes[k][key] and not after.outcomes[k][key] for k in common)
+    return Paired(gained, lost, len(common))

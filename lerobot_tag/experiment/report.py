@@ -15,7 +15,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from .cells import RATES, CellStats, grid_settings_of, load_cells, matched_seeds, pool, settings_of
-from .claims import comparison
+from .claims import comparison, summary
 from .plan import parse_setting
 
 DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter_10k/results", "docs/results.md", "docs/images"
@@ -254,6 +254,7 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
         "success): with one seed per run a difference whose CIs are apart may still be a seed's luck.",
         "",
         *_left_out_line(left_out or []),
+        *summary(stats),
         "## How these numbers were produced",
         "",
         "```bash",

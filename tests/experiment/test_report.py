@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from lerobot_tag.experiment.cells import load_cells, pool, wilson
+from lerobot_tag.experiment.cells import Paired, load_cells, paired, pool, wilson
 from lerobot_tag.experiment.report import render, write_report
 
 
@@ -17,10 +17,11 @@ def test_wilson_matches_the_closed_form_and_stays_in_bounds():
         wilson(0, 0)
 
 
-def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=0.0):
+def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=0.0, first=0):
+    """Episodes ``first`` .. ``first + rate * n`` succeed (so cells can succeed on different scenes)."""
     k_s, k_w = round(success_rate * n), round(wrong_rate * n)
-    succ = np.arange(n) < k_s
-    wrong = (np.arange(n) >= k_s) & (np.arange(n) < k_s + k_w)
+    succ = (np.arange(n) >= first) & (np.arange(n) < first + k_s)
+    wrong = ~succ & (np.arange(n) >= first + k_s) & (np.arange(n) < first + k_s + k_w)
     episodes = [{"episode_seed": i, "instruction": "go to the red block", "steps": 20, "is_success": bool(s),
                  "wrong_object": bool(w), "near_miss": False, "process_score": 1.0 if s else 0.5}
                 for i, (s, w) in enumerate(zip(succ, wrong, strict=True))]
@@ -151,3 +152,38 @@ def test_report_flags_arms_that_pool_different_training_seeds(tmp_path):
     assert len(swap_lines) == 2
     assert "unmatched" not in swap_lines[0]  # nominal
     assert swap_lines[1].endswith("; unmatched training seeds: baseline [1, 2], tag_pi0 [1].")  # camera
+
+
+def test_sign_test_is_exact_and_two_sided():
+    assert Paired(8, 0, 40).p_value == 2 / 2**8
+    assert Paired(1, 9, 40).p_value == pytest.approx(2 * (1 + 10) / 2**10)
+    assert Paired(5, 5, 40).p_value == 1.0 and Paired(0, 0, 40).p_value == 1.0
+    assert Paired(3, 1, 40) + Paired(5, 0, 60) == Paired(8, 1, 100)
+
+
+def test_paired_compares_cells_scene_by_scene(tmp_path):
+    # same success rate, different scenes: the pooled rates agree, the scenes do not
+    _cell(tmp_path, 0.1, 1, "d6", 1.0, None, 0.5)
+    _cell(tmp_path, 0.1, 1, "d6", 1.25, "background", 0.5, first=10)
+    _cell(tmp_path, 0.1, 2, "d6", 1.0, None, 0.5)  # seed 2 has no guided cell: no pairs from it
+    before, after = pool(load_cells(tmp_path))
+    assert before.rate("is_success") == after.rate("is_success") == 0.5
+    assert paired(before, after, "is_success") == Paired(gained=10, lost=10, pairs=40)
+    assert paired(after, before, "is_success") == Paired(gained=10, lost=10, pairs=40)
+
+
+def test_summary_counts_settings_and_scenes(results, tmp_path):
+    text = write_report(results, tmp_path / "docs" / "results.md", tmp_path / "docs" / "images")
+    summary = text[text.index("## Summary"):text.index("## How these numbers")]
+    # nominal: 50% -> 70% with guidance for each of 2 seeds, on 40 shared scenes each (8 gained, 0 lost);
+    # the 10% wrong-object episodes follow the successes, so 4 scenes turn wrong and 4 stop being wrong
+    assert ("| `nominal` | +20.0; scenes 16 up, 0 down; per seed +20, +20 | +0.0; scenes 8 up, 8 down | "
+            "+5.0; per seed +5, +5 | -20.0 (apart) |") in summary
+    # d6: 30% -> 40% (4 gained per seed); seed 3 (unguided only) is left out before pooling
+    assert "| `d6` | +10.0; scenes 8 up, 0 down; per seed +10, +10 |" in summary
+    assert ("Scene by scene, a success with guidance only in 24 scenes, without only in 0, of 160 over 2 "
+            f"settings: exact sign test p = {2 / 2**24:.2g} (p < 0.05 in 2 setting(s) alone).") in summary
+    assert "success higher with the CIs apart in 0 of 2 settings, the other way in 0" in summary
+    assert "wrong object lower with the CIs apart in 1 of 2 settings" in summary  # the swap on nominal
+    assert "peaks at w = `nominal` background 1.25; `nominal` erase 1.25" in summary
+    assert "static higher in 1, tied in 0, lower in 0 of 1 sweeps; the CIs apart in 0." in summary
