@@ -187,7 +187,14 @@ class TagClutterEnv(gym.Env):
     @property
     def renderer(self) -> mujoco.Renderer:
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+            try:
+                self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+            except mujoco.FatalError as err:  # MuJoCo's own message does not say which setting fixes it
+                raise RuntimeError(
+                    f"tag_clutter could not open an OpenGL context for rendering (MUJOCO_GL="
+                    f"{os.environ.get('MUJOCO_GL', '<unset>')}): {err}. On a machine without a display, "
+                    "set MUJOCO_GL=egl (or MUJOCO_GL=osmesa with libosmesa6 installed) before starting Python."
+                ) from err
             flags = self._renderer.scene.flags
             flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
