@@ -38,6 +38,8 @@ eval_seed: 100000
 # clutter setting. Every other setting gets w = 1 and w = 1.25 with the background only.
 # This recipe's own baseline sweep (seed 1) ranks the same two first: d6 31%, lookalike 31%, then
 # texture 15%, lighting 14%, the rest 4-6%.
+# Over its three seeds (300 episodes each) the order of the first three holds: lookalike 36%, d6 26%,
+# near 20%, then texture 15%.
 # near (look-alike colours around a target named in the training words; added after the sweep because
 # lookalike's instructions name sizes and colours no training demonstration used) came third for
 # this baseline, 23% (seed 1), so it gets the suite cells.
