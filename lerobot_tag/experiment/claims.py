@@ -25,11 +25,15 @@ def _best(cells: list[CellStats], modes) -> CellStats | None:
     return max((s for s in cells if s.mode in modes), key=lambda s: s.rate("is_success"), default=None)
 
 
-def _fall_off(peak: CellStats, big: CellStats) -> str:
+def _falls_off(peak: CellStats, big: CellStats) -> bool:
     """A drop from the peak counts as a fall-off only when the two success CIs are apart."""
+    return big.rate("is_success") < peak.rate("is_success") and apart(peak, big, "is_success")
+
+
+def _fall_off(peak: CellStats, big: CellStats) -> str:
     if big.rate("is_success") >= peak.rate("is_success"):
         return "does not fall off"
-    if apart(peak, big, "is_success"):
+    if _falls_off(peak, big):
         return "falls off; the CIs are apart"
     return "below the peak, but the CIs overlap: no clear fall-off"
 
@@ -151,8 +155,7 @@ def summary(stats: list[CellStats]) -> list[str]:
                          f"{max(len(g) for _, g in sweeps.values())} cells, a pick that flatters guidance): {listed}.")
             curves = [(name, mode, c) for name, (u, g) in sweeps.items() for mode, c in _scale_curves(u, g)]
             peaks = "; ".join(f"`{name}` {mode} {_peak(c).scale:g}" for name, mode, c in curves)
-            falls = sum(c[-1].rate("is_success") < _peak(c).rate("is_success") and apart(_peak(c), c[-1], "is_success")
-                        for _, _, c in curves)
+            falls = sum(_falls_off(_peak(c), c[-1]) for _, _, c in curves)
             lines.append(f"- **Guidance-scale curve** (paper: peaks near {PAPER_BEST_SCALE:g} and falls off at large "
                          f"scales): peaks at w = {peaks}; at the largest scale success is below the peak with the CIs "
                          f"apart in {falls} of {len(curves)} curves.")

@@ -1,5 +1,6 @@
 """The env through LeRobot's own config and factory, and config validation."""
 
+import os
 import subprocess
 import sys
 
@@ -105,8 +106,6 @@ def test_plain_gym_make_truncates_at_episode_length():
 
 
 def test_rendering_without_a_gl_backend_names_the_setting_that_fixes_it():
-    import os
-
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
     code = ("from lerobot_tag.envs.env import TagClutterEnv\n"
             "TagClutterEnv(task='reach', image_size=32).reset(seed=0)")
