@@ -17,6 +17,11 @@ num_episodes: 600
 noise_std: 0.3
 stream_storage: sidecar
 record_seed: 0
+# tag_pi0 seed 2 was trained twice: its first checkpoint was lost (outputs/ is not kept) with 8 of its
+# 21 lookalike grid cells evaluated. The retrain (same config, resumed once at step 1000 with another
+# thread count) does not reproduce it bit for bit (its lookalike w = 1 cell: 7% vs 10%), so the whole
+# lookalike grid of seed 2 comes from the retrain, the seed's other settings from the first run. Both
+# runs read the instruction weakly (instruction change 0.44 and 0.19, vs 2.3-3.3 for seeds 1 and 3).
 seeds: [1, 2, 3]
 counterfactual_probs: [0.1, 0.0]
 train:
