@@ -38,6 +38,17 @@ def _fall_off(peak: CellStats, big: CellStats) -> str:
     return "below the peak, but the CIs overlap: no clear fall-off"
 
 
+def _static_verdict(static: CellStats, realtime: CellStats) -> str:
+    """Which uncond kind did better; a difference inside the CIs is said to be no clear one."""
+    a, b = static.rate("is_success"), realtime.rate("is_success")
+    if a == b:
+        return "tied"
+    side = "static higher" if a > b else "static lower"
+    if apart(static, realtime, "is_success"):
+        return f"{side}; the CIs are apart"
+    return f"{side}, but the CIs overlap: no clear difference"
+
+
 def _arm(stats: list[CellStats], setting: str, prob: float) -> tuple[CellStats | None, list[CellStats]]:
     """(unguided cell, guided cells) of one training arm on one setting."""
     cells = [s for s in stats if s.setting == setting and s.prob == prob]
@@ -203,11 +214,10 @@ def comparison(stats: list[CellStats]) -> list[str]:
             static = _best(guided, STATIC_MODES)
             realtime = _best(guided, REALTIME_MODES)
             if static and realtime:
-                verdict = "beat" if static.rate("is_success") > realtime.rate("is_success") else "do not beat"
                 lines.append(
-                    f"- Static uncond images {verdict} real-time ones: best static {static.label} "
+                    f"- Static against real-time uncond images: best static {static.label} "
                     f"{100 * static.rate('is_success'):.1f}% vs best real-time {realtime.label} "
-                    f"{100 * realtime.rate('is_success'):.1f}% ({overlap(static, realtime, 'is_success')}; "
+                    f"{100 * realtime.rate('is_success'):.1f}% ({_static_verdict(static, realtime)}; "
                     "paper: static better)."
                 )
             base = _baseline(stats, setting)

@@ -75,8 +75,9 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
             "baseline (plain pi0 training, prob 0): seeds [1, 2].") in text
     assert "background: success peaks at w = 1.25 (70.0%" in text
     assert "at w = 8 it is 20.0% (falls off; the CIs are apart)" in text
-    assert ("Static uncond images beat real-time ones: best static w = 1.25, background 70.0% vs best "
-            "real-time w = 1.25, erase 60.0% (the CIs overlap; paper: static better)") in text
+    assert ("Static against real-time uncond images: best static w = 1.25, background 70.0% vs best "
+            "real-time w = 1.25, erase 60.0% (static higher, but the CIs overlap: no clear difference; "
+            "paper: static better)") in text
     assert ("- Training with the swap, unguided (the paper trains every model with it, so it makes no claim "
             "here): success baseline 45.0% [35, 56], tag_pi0 50.0% [39, 61]: +5.0 points (the CIs overlap).") in text
     assert ("Wrong-object executions: baseline 30.0% [21, 41]; tag_pi0 unguided 10.0% [5, 19] (training with the "
@@ -107,12 +108,26 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
     # a drop within the intervals is not called a fall-off
     assert ("erase: success peaks at w = 2 (85.0%, CI 71-93; paper: about 1.25); against unguided, the CIs "
             "overlap; at w = 8 it is 80.0% (below the peak, but the CIs overlap: no clear fall-off).") in text
+    assert ("Static against real-time uncond images: best static w = 1.25, black 67.5% vs best real-time w = 2, "
+            "erase 85.0% (static lower, but the CIs overlap: no clear difference") in text
     assert "baseline (prob 0): none yet" in text
     only_two = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)]), None, {})
     assert "black: success peaks" not in only_two  # a curve needs two guided scales
     assert "Wrong-object executions: tag_pi0 unguided 0.0% [0, 9]; at its most successful guided" in only_two
     only_unguided = pool([c for c in load_cells(tmp_path) if c["guidance_scale"] == 1.0])
     assert "Not enough cells yet to compare" in render(only_unguided, None, {})  # no empty headings
+
+
+def test_static_against_realtime_says_apart_and_tied(tmp_path):
+    _cell(tmp_path, 0.1, 1, "d6", 1.0, None, 0.5)
+    for scale, (static, realtime) in {1.25: (0.9, 0.3), 2.0: (0.5, 0.5)}.items():
+        _cell(tmp_path, 0.1, 1, "d6", scale, "background", static)
+        _cell(tmp_path, 0.1, 1, "d6", scale, "gray_mask", realtime)
+    text = render(pool(load_cells(tmp_path)), None, {})
+    assert ("best static w = 1.25, background 90.0% vs best real-time w = 2, gray_mask 50.0% (static higher; the "
+            "CIs are apart; paper: static better)") in text
+    tied = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] != 1.25]), None, {})
+    assert "vs best real-time w = 2, gray_mask 50.0% (tied; paper: static better)" in tied
 
 
 def test_report_without_results_names_the_fix(tmp_path):
