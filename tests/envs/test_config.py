@@ -90,7 +90,7 @@ def test_instruction_words_cover_every_instruction():
 
 
 def test_policy_tiny_vocabulary_covers_instruction_words():
-    from lerobot_tag.policies.tag_pi0.tokenizer import TINY_VOCABULARY
+    from lerobot_tag.policies.common.tokenizer import TINY_VOCABULARY
 
     assert set(INSTRUCTION_WORDS) <= set(TINY_VOCABULARY)
 

@@ -7,7 +7,6 @@ the tokenizer step resolves the locally built tokenizer of the small sizes by na
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -18,28 +17,14 @@ from lerobot.processor import (
     PolicyAction,
     PolicyProcessorPipeline,
     ProcessorStep,
-    ProcessorStepRegistry,
     RelativeActionsProcessorStep,
-    TokenizerProcessorStep,
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
 
 from ...counterfactual import CounterfactualSwapProcessorStep
+from ..common.tokenizer import TAGTokenizerProcessorStep
 from .configuration_tag_pi0 import TAGPI0Config
-from .tokenizer import TINY_TOKENIZER_NAME, load_tokenizer
-
-
-@ProcessorStepRegistry.register(name="tag_pi0_tokenizer_processor")
-@dataclass
-class TAGTokenizerProcessorStep(TokenizerProcessorStep):
-    """LeRobot's tokenizer step that also knows the package's built-in tiny tokenizer by name."""
-
-    def __post_init__(self):
-        if self.tokenizer is None and self.tokenizer_name == TINY_TOKENIZER_NAME:
-            self.input_tokenizer = load_tokenizer(TINY_TOKENIZER_NAME)
-            return
-        super().__post_init__()
 
 
 def make_tag_pi0_pre_post_processors(

@@ -1,8 +1,8 @@
-"""The naive two-pass TAG, written only with LeRobot's own pi0 methods.
+"""The naive two-pass TAG for pi0, written only with LeRobot's own pi0 methods.
 
-Two prefixes (two KV caches) and two expert calls per Euler step, as RLinf's CFG for pi0 does. It
-is the correctness reference of the batched sampler in ``modeling_tag_pi0`` and the 2.0x baseline
-of ``benchmarks/guidance_overhead.py``; it is not used at inference.
+Two prefixes (two KV caches) and two expert calls per Euler step (see
+:mod:`lerobot_tag.guidance.reference`): the correctness reference of the batched sampler and the
+~2x baseline of ``benchmarks/guidance_overhead.py``; not used at inference.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ from torch import Tensor
 from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
 from lerobot.policies.pi0.modeling_pi0 import PI0Policy, PI0Pytorch
 from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
+
+from ...guidance.reference import two_pass_euler
 
 
 @torch.no_grad()
@@ -36,16 +38,12 @@ def two_pass_tag(
         )
         return pad, kv
 
-    state = policy.prepare_state(cond_batch)
-    pad_c, kv_c = prefix(cond_batch)
-    pad_u, kv_u = prefix(uncond_batch)
-    steps = policy.config.num_inference_steps
-    dt = -1.0 / steps
-    x, norms = noise, []
-    for step in range(steps):
-        t = torch.full((noise.shape[0],), 1.0 + step * dt, device=noise.device)
-        v_c = PI0Pytorch.denoise_step(model, state, pad_c, kv_c, x, t)
-        v_u = PI0Pytorch.denoise_step(model, state, pad_u, kv_u, x, t)
-        norms.append((v_c - v_u).flatten(1).norm(dim=1))
-        x = x + dt * (v_u + guidance_scale * (v_c - v_u))
-    return x[:, :, : policy.config.output_features[ACTION].shape[0]], torch.stack(norms)
+    state = PI0Policy.prepare_state(policy, cond_batch)
+
+    def denoise(pad_kv, x, t):
+        return PI0Pytorch.denoise_step(model, state, *pad_kv, x, t)
+
+    x, norms = two_pass_euler(
+        denoise, prefix(cond_batch), prefix(uncond_batch), noise, policy.config.num_inference_steps, guidance_scale
+    )
+    return x[:, :, : policy.config.output_features[ACTION].shape[0]], norms

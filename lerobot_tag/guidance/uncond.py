@@ -1,6 +1,6 @@
 """The target-agnostic images of the uncond branch, one per guided camera, for every ``UncondMode``.
 
-Images are LeRobot camera tensors (B, 3, H, W) in [0, 1], before pi0's own resizing and scaling.
+Images are LeRobot camera tensors (B, 3, H, W) in [0, 1], before the policy's own resizing and scaling.
 Static modes (background, black) may return a single image (1, 3, H, W) shared by the batch.
 """
 
@@ -13,8 +13,8 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor
 
-from ... import naming
-from .configuration_tag_pi0 import TAGPI0Config, UncondMode
+from .. import naming
+from .config import TAGConfigMixin, UncondMode
 
 MASK_FILL = {UncondMode.GRAY_MASK: 0.5, UncondMode.BLACK_MASK: 0.0}
 
@@ -26,7 +26,7 @@ class UncondImageSource:
     them on a loaded policy (a sweep over modes) takes effect at once.
     """
 
-    def __init__(self, config: TAGPI0Config):
+    def __init__(self, config: TAGConfigMixin):
         self.config = config
         self._loaded_files: dict[str, tuple[str, Tensor]] = {}
 
