@@ -1,4 +1,4 @@
-"""Installing the distribution makes ``tag_pi0`` known to LeRobot's scripts with no extra flag."""
+"""Installing the distribution makes the TAG policy types known to LeRobot's scripts with no extra flag."""
 
 import os
 import subprocess
@@ -13,11 +13,12 @@ DISCOVER = textwrap.dedent(
     import sys
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.utils.import_utils import register_third_party_plugins
-    assert "tag_pi0" not in PreTrainedConfig.get_known_choices()
+    TYPES = {"tag_pi0": "TAGPI0Policy", "tag_pi05": "TAGPI05Policy"}
+    assert not set(TYPES) & set(PreTrainedConfig.get_known_choices())
     register_third_party_plugins()  # what lerobot-train and lerobot-eval do first
-    assert "tag_pi0" in PreTrainedConfig.get_known_choices()
+    assert set(TYPES) <= set(PreTrainedConfig.get_known_choices())
     from lerobot.policies.factory import get_policy_class
-    assert get_policy_class("tag_pi0").__name__ == "TAGPI0Policy"
+    assert {t: get_policy_class(t).__name__ for t in TYPES} == TYPES
     import lerobot_tag
     print(lerobot_tag.__file__)
     """

@@ -1,23 +1,66 @@
-"""Tiny tag_pi0 models, batches and the two-pass reference used by the policy tests."""
+"""Tiny TAG models of every policy type, batches and the two-pass references used by the policy tests.
+
+A :class:`Kit` bundles what differs per type (classes, processors, reference, vision tower); tests
+that hold for every TAG policy take the ``kit`` fixture (conftest.py) and run once per type.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
+from lerobot.policies.pi0.modeling_pi0 import PI0Policy
+from lerobot.policies.pi05.configuration_pi05 import PI05Config
+from lerobot.policies.pi05.modeling_pi05 import PI05Policy
 from safetensors.torch import save_file
 
 from lerobot_tag import naming
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
 from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
+from lerobot_tag.policies.tag_pi0.reference import two_pass_tag as pi0_two_pass
+from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
+from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Policy
+from lerobot_tag.policies.tag_pi05.processor_tag_pi05 import make_tag_pi05_pre_post_processors
+from lerobot_tag.policies.tag_pi05.reference import two_pass_tag as pi05_two_pass
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
 RES = 64
 STATE_DIM = ACTION_DIM = 4
 CHUNK = 8
+
+
+def paligemma_vision_tower(policy):
+    return policy.model.paligemma_with_expert.paligemma.model.vision_tower
+
+
+@dataclass(frozen=True)
+class Kit:
+    """What one TAG policy type brings to the shared tests."""
+
+    type: str
+    config_cls: type
+    policy_cls: type
+    base_config_cls: type
+    base_policy_cls: type  # LeRobot's policy: ``base_policy_cls.predict_action_chunk`` is the plain chunk
+    make_processors: Callable
+    two_pass: Callable  # (policy, cond_batch, uncond_batch, w, noise) -> (actions, norms)
+    vision_tower: Callable  # policy -> the module that embeds one camera image
+    convert_module: str
+
+    def plain_chunk(self, policy, batch, noise):
+        return self.base_policy_cls.predict_action_chunk(policy, batch, noise=noise)
+
+
+PI0 = Kit("tag_pi0", TAGPI0Config, TAGPI0Policy, PI0Config, PI0Policy, make_tag_pi0_pre_post_processors,
+          pi0_two_pass, paligemma_vision_tower, "lerobot_tag.policies.tag_pi0.convert")
+PI05 = Kit("tag_pi05", TAGPI05Config, TAGPI05Policy, PI05Config, PI05Policy, make_tag_pi05_pre_post_processors,
+           pi05_two_pass, paligemma_vision_tower, "lerobot_tag.policies.tag_pi05.convert")
+KITS = {k.type: k for k in (PI0, PI05)}
 
 
 def features(streams=(naming.Stream.ERASED, naming.Stream.BACKGROUND, naming.Stream.TARGET_MASK)):
@@ -28,7 +71,7 @@ def features(streams=(naming.Stream.ERASED, naming.Stream.BACKGROUND, naming.Str
     return feats
 
 
-def make_config(**overrides) -> TAGPI0Config:
+def make_config(kit: Kit = PI0, **overrides):
     kwargs = dict(
         model_size="tiny",
         device="cpu",
@@ -38,27 +81,33 @@ def make_config(**overrides) -> TAGPI0Config:
         output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
     )
     kwargs.update(overrides)
-    return TAGPI0Config(**kwargs)
+    return kit.config_cls(**kwargs)
 
 
-def write_pi0_checkpoint(policy, path: Path, openpi_keys: bool = False):
-    """A checkpoint as LeRobot's pi0 writes it: a ``pi0`` config and pi0's parameter names."""
+def write_base_checkpoint(policy, path: Path, kit: Kit = PI0, openpi_keys: bool = False):
+    """A checkpoint as the LeRobot base policy writes it: its config type and its parameter names."""
     c = policy.config
-    PI0Config(device="cpu", chunk_size=c.chunk_size, n_action_steps=c.n_action_steps)._save_pretrained(path)
+    kit.base_config_cls(device="cpu", chunk_size=c.chunk_size, n_action_steps=c.n_action_steps)._save_pretrained(path)
     state = {k: v.clone().contiguous() for k, v in policy.state_dict().items()}
     if openpi_keys:
-        # openpi conversions: no "model." prefix, older MLP names, no (unused) language-model heads
+        # openpi conversions: no "model." prefix, the other MLP names (each base's key fixer maps them
+        # back), no (unused) language-model heads
+        ours, theirs = ("action_time_mlp_", "time_mlp_") if kit is PI0 else ("time_mlp_", "action_time_mlp_")
         state = {
-            k.removeprefix("model.").replace("action_time_mlp_", "time_mlp_"): v
+            k.removeprefix("model.").replace(ours, theirs): v
             for k, v in state.items()
             if "lm_head" not in k
         }
     save_file(state, str(path / "model.safetensors"))
 
 
-def make_policy(seed: int = 0, **overrides) -> TAGPI0Policy:
+def write_pi0_checkpoint(policy, path: Path, openpi_keys: bool = False):
+    write_base_checkpoint(policy, path, PI0, openpi_keys)
+
+
+def make_policy(seed: int = 0, kit: Kit = PI0, **overrides):
     torch.manual_seed(seed)
-    return TAGPI0Policy(make_config(**overrides)).eval()
+    return kit.policy_cls(make_config(kit, **overrides)).eval()
 
 
 def raw_observation(batch_size: int = 2, seed: int = 0) -> dict:
@@ -75,9 +124,13 @@ def raw_observation(batch_size: int = 2, seed: int = 0) -> dict:
     return obs
 
 
-def preprocess(policy: TAGPI0Policy, obs: dict) -> dict:
-    pre, _ = make_tag_pi0_pre_post_processors(policy.config)
+def preprocess(policy, obs: dict) -> dict:
+    pre, _ = make_pre_post_processors_for(policy)
     return pre(dict(obs))
+
+
+def make_pre_post_processors_for(policy):
+    return KITS[policy.name].make_processors(policy.config)
 
 
 def expected_uncond_front(batch: dict, mode: str) -> torch.Tensor:
@@ -105,7 +158,7 @@ class SiglipCalls:
     def __init__(self, policy):
         self.rows = 0
         self.calls = 0
-        tower = policy.model.paligemma_with_expert.paligemma.model.vision_tower
+        tower = KITS[policy.name].vision_tower(policy)
         self._handle = tower.register_forward_hook(self._hook)
 
     def _hook(self, module, args, output):

@@ -1,4 +1,4 @@
-"""Checkpoints: tag_pi0 round trip, plain pi0 checkpoints, strict loading, and the hub push path."""
+"""Checkpoints of every TAG type: round trip, plain base checkpoints, strict loading, the hub push path."""
 
 import json
 from pathlib import Path
@@ -12,11 +12,15 @@ from lerobot.configs.train import TrainPipelineConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 from lerobot.policies.pi0.modeling_pi0 import PI0Pytorch
+from lerobot.policies.pi05.configuration_pi05 import PI05Config
+from lerobot.policies.pi05.modeling_pi05 import PI05Pytorch
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
-from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy, TAGPI0Pytorch
+from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Pytorch
+from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
+from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Pytorch
 
-from .helpers import make_config, make_policy, noise_for, raw_observation, write_pi0_checkpoint
+from .helpers import make_config, make_policy, noise_for, raw_observation, write_base_checkpoint
 
 
 def assert_same_weights(a, b, skip=()):
@@ -27,18 +31,18 @@ def assert_same_weights(a, b, skip=()):
             assert torch.equal(sa[k], sb[k]), k
 
 
-def test_save_and_load_round_trip_with_processors(tmp_path):
-    policy = make_policy(seed=3, guidance_scale=1.5, uncond_mode="black")
-    pre, post = make_tag_pi0_processors(policy)
+def test_save_and_load_round_trip_with_processors(kit, tmp_path):
+    policy = make_policy(seed=3, kit=kit, guidance_scale=1.5, uncond_mode="black")
+    pre, post = kit.make_processors(policy.config)
     policy.save_pretrained(tmp_path)
     pre.save_pretrained(tmp_path)
     post.save_pretrained(tmp_path)
-    assert json.loads((tmp_path / "config.json").read_text())["type"] == "tag_pi0"
+    assert json.loads((tmp_path / "config.json").read_text())["type"] == kit.type
 
-    cls = get_policy_class("tag_pi0")
-    assert cls is TAGPI0Policy
+    cls = get_policy_class(kit.type)
+    assert cls is kit.policy_cls
     loaded = cls.from_pretrained(tmp_path)
-    assert isinstance(loaded.config, TAGPI0Config)
+    assert isinstance(loaded.config, kit.config_cls)
     assert (loaded.config.guidance_scale, loaded.config.uncond_mode, loaded.config.model_size) == (1.5, "black", "tiny")
     assert_same_weights(policy, loaded)
 
@@ -50,48 +54,55 @@ def test_save_and_load_round_trip_with_processors(tmp_path):
     assert torch.equal(policy.predict_action_chunk(b1, noise=noise.clone()), loaded.predict_action_chunk(b2, noise=noise.clone()))
 
 
-def make_tag_pi0_processors(policy):
-    from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
-
-    return make_tag_pi0_pre_post_processors(policy.config)
-
-
-def test_missing_weights_is_an_error_not_random_weights(tmp_path):
-    make_config()._save_pretrained(tmp_path)
+def test_missing_weights_is_an_error_not_random_weights(kit, tmp_path):
+    make_config(kit)._save_pretrained(tmp_path)
     with pytest.raises(FileNotFoundError, match="model.safetensors"):
-        TAGPI0Policy.from_pretrained(tmp_path)
+        kit.policy_cls.from_pretrained(tmp_path)
 
 
 @pytest.mark.parametrize("openpi_keys", [False, True])
-def test_plain_pi0_checkpoint_loads_into_tag_pi0_with_weights_unchanged(tmp_path, openpi_keys):
-    source = make_policy(seed=7)
-    write_pi0_checkpoint(source, tmp_path, openpi_keys)
-    assert json.loads((tmp_path / "config.json").read_text())["type"] == "pi0"
-    loaded = TAGPI0Policy.from_pretrained(tmp_path, config=make_config(guidance_scale=1.25))
+def test_plain_base_checkpoint_loads_with_weights_unchanged(kit, tmp_path, openpi_keys):
+    source = make_policy(seed=7, kit=kit)
+    write_base_checkpoint(source, tmp_path, kit, openpi_keys)
+    assert json.loads((tmp_path / "config.json").read_text())["type"] == kit.type.removeprefix("tag_")
+    loaded = kit.policy_cls.from_pretrained(tmp_path, config=make_config(kit, guidance_scale=1.25))
     assert_same_weights(source, loaded, skip=("lm_head",) if openpi_keys else ())
 
 
-def test_incomplete_checkpoint_is_refused_with_the_keys_named(tmp_path):
-    source = make_policy()
+def test_base_config_converts_with_every_field(kit):
+    base = kit.base_config_cls(chunk_size=20, n_action_steps=10, device="cpu", tokenizer_max_length=32)
+    tag = kit.config_cls.from_base_config(base)
+    assert tag.type == kit.type and tag.model_size == "full"
+    for name in ("chunk_size", "n_action_steps", "tokenizer_max_length", "optimizer_lr"):
+        assert getattr(tag, name) == getattr(base, name)
+
+
+def test_incomplete_checkpoint_is_refused_with_the_keys_named(kit, tmp_path):
+    source = make_policy(kit=kit)
     source.save_pretrained(tmp_path)
     state = load_file(str(tmp_path / "model.safetensors"))
     dropped = "model.action_out_proj.weight"
     del state[dropped]
     save_file(state, str(tmp_path / "model.safetensors"))
     with pytest.raises(ValueError, match=dropped):
-        TAGPI0Policy.from_pretrained(tmp_path)
+        kit.policy_cls.from_pretrained(tmp_path)
 
 
-def test_full_size_has_exactly_lerobot_pi0_parameters():
-    """So ``lerobot/pi0_base`` loads strictly into tag_pi0 (checked on the meta device: no memory)."""
+@pytest.mark.parametrize(
+    "ours_cls, ours_cfg, theirs_cls, theirs_cfg",
+    [(TAGPI0Pytorch, TAGPI0Config, PI0Pytorch, PI0Config), (TAGPI05Pytorch, TAGPI05Config, PI05Pytorch, PI05Config)],
+    ids=["tag_pi0", "tag_pi05"],
+)
+def test_full_size_has_exactly_lerobot_parameters(ours_cls, ours_cfg, theirs_cls, theirs_cfg):
+    """So ``lerobot/pi0_base`` / ``lerobot/pi05_base`` load strictly (checked on the meta device: no memory)."""
     with torch.device("meta"):
-        ours = TAGPI0Pytorch(TAGPI0Config(device="cpu")).state_dict()
-        theirs = PI0Pytorch(PI0Config(device="cpu")).state_dict()
+        ours = ours_cls(ours_cfg(device="cpu")).state_dict()
+        theirs = theirs_cls(theirs_cfg(device="cpu")).state_dict()
     assert ours.keys() == theirs.keys()
     assert all(ours[k].shape == theirs[k].shape for k in ours)
 
 
-def test_push_to_hub_goes_through_lerobot_with_a_tag_model_card(tmp_path, monkeypatch):
+def test_push_to_hub_goes_through_lerobot_with_a_tag_model_card(kit, tmp_path, monkeypatch):
     from lerobot.policies import pretrained
 
     uploaded = {}
@@ -119,12 +130,12 @@ def test_push_to_hub_goes_through_lerobot_with_a_tag_model_card(tmp_path, monkey
     monkeypatch.setattr(pretrained, "HfApi", FakeApi)
     # ModelCard.validate posts the card's YAML to the hub: intercept it too.
     monkeypatch.setattr(pretrained.ModelCard, "validate", lambda self, *a, **k: uploaded.setdefault("validated", True))
-    policy = make_policy(repo_id="me/tag-test", guidance_scale=1.5, uncond_mode="black")
+    policy = make_policy(kit=kit, repo_id="me/tag-test", guidance_scale=1.5, uncond_mode="black")
     cfg = TrainPipelineConfig(dataset=DatasetConfig(repo_id="me/data"), policy=policy.config, output_dir=tmp_path)
     policy.push_model_to_hub(cfg)
     assert uploaded["create"] == "me/tag-test" and uploaded["validated"]
     assert {"model.safetensors", "config.json", "README.md", "train_config.json"} <= set(uploaded["files"])
-    assert uploaded["config"]["type"] == "tag_pi0"
+    assert uploaded["config"]["type"] == kit.type
     readme = uploaded["readme"]
     assert "Target-Agnostic Guidance" in readme and "| guidance_scale (w) | 1.5 |" in readme
-    assert "| uncond_mode | black |" in readme and "tag_pi0" in readme
+    assert "| uncond_mode | black |" in readme and f"`{kit.type}` policy" in readme

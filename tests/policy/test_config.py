@@ -1,4 +1,4 @@
-"""Config validation, CLI parsing and feature filtering of tag_pi0."""
+"""Config validation, CLI parsing and feature filtering of the TAG policy types."""
 
 import draccus
 import pytest
@@ -6,8 +6,9 @@ import pytest
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
+from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
 
-from .helpers import FRONT, WRIST, make_config
+from .helpers import FRONT, PI0, PI05, WRIST, make_config
 
 
 @pytest.mark.parametrize(
@@ -24,22 +25,36 @@ from .helpers import FRONT, WRIST, make_config
         ({"image_resolution": (72, 72)}, "multiple of the patch size"),
     ],
 )
-def test_bad_values_raise_clear_errors(overrides, message):
+def test_bad_values_raise_clear_errors(kit, overrides, message):
     with pytest.raises(ValueError, match=message):
-        make_config(**overrides).validate_features()
+        make_config(kit, **overrides).validate_features()
 
 
-def test_defaults_follow_the_paper_and_streams_are_not_cameras():
-    cfg = make_config()
+def test_an_unknown_mode_set_on_a_live_config_fails_as_at_construction(kit):
+    cfg = make_config(kit)
+    cfg.uncond_mode = "blurry"  # a sweep over modes on a loaded policy
+    with pytest.raises(ValueError, match="Unknown uncond_mode 'blurry'"):
+        _ = cfg.uncond
+
+
+def test_defaults_follow_the_paper_and_streams_are_not_cameras(kit):
+    cfg = make_config(kit)
     assert (cfg.guidance_scale, cfg.uncond_mode, cfg.counterfactual_prob) == (1.25, "background", 0.1)
     assert list(cfg.image_features) == [FRONT, WRIST]
     assert cfg.guided_camera_keys == [FRONT]
-    assert cfg.image_resolution == (64, 64) and cfg.tokenizer_max_length == 16  # the tiny size's own
 
 
-def test_cli_fields_parse_with_draccus():
+def test_tiny_sizes_choose_their_own_resolution_and_prompt_length():
+    assert make_config(PI0).image_resolution == (64, 64) and make_config(PI0).tokenizer_max_length == 16
+    # pi05's prompt also carries "State: <one bin per dim>;\nAction:"
+    assert make_config(PI05).image_resolution == (64, 64) and make_config(PI05).tokenizer_max_length == 32
+    assert make_config(PI05, tokenizer_max_length=48).tokenizer_max_length == 48  # an explicit choice stays
+
+
+@pytest.mark.parametrize("config_cls", [TAGPI0Config, TAGPI05Config], ids=["tag_pi0", "tag_pi05"])
+def test_cli_fields_parse_with_draccus(config_cls):
     cfg = draccus.parse(
-        TAGPI0Config,
+        config_cls,
         args=["--guidance_scale=1.5", "--uncond_mode=black", "--counterfactual_prob=0.2", "--model_size=tiny",
               "--guided_cameras=[front]", "--device=cpu"],
     )
@@ -56,12 +71,12 @@ def test_pi0_config_converts_with_every_field():
         assert getattr(tag, name) == getattr(pi0, name)
 
 
-def test_streams_are_not_policy_inputs_so_env_streams_may_differ_from_the_dataset():
+def test_streams_are_not_policy_inputs_so_env_streams_may_differ_from_the_dataset(kit):
     from lerobot.policies.utils import validate_visual_features_consistency
 
     from .helpers import features
 
-    cfg = make_config()
+    cfg = make_config(kit)
     cfg.validate_features()
     assert set(cfg.input_features) == {FRONT, WRIST, "observation.state"}
     # trained on a dataset with `_erased`, evaluated in an env that renders `_background`:

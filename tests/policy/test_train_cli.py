@@ -12,13 +12,14 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot.processor import PolicyProcessorPipeline
 
+import importlib
+
 from lerobot_tag.counterfactual import CounterfactualSwapProcessorStep
-from lerobot_tag.policies.tag_pi0.convert import ConvertConfig, convert
+from lerobot_tag.policies.common.convert import ConvertConfig
 from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
-from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
 
 from .dataset_helpers import write_dataset
-from .helpers import CHUNK, make_config, make_policy, raw_observation, write_pi0_checkpoint
+from .helpers import CHUNK, make_config, make_policy, raw_observation, write_base_checkpoint
 
 LEROBOT_TRAIN = str(Path(sys.executable).with_name("lerobot-train"))
 
@@ -75,33 +76,34 @@ def test_lerobot_train_without_erased_streams_fails_with_a_clear_message(tmp_pat
     assert "--policy.counterfactual_prob=0" in result.stdout + result.stderr
 
 
-def test_a_pipeline_without_the_swap_step_is_refused_in_training():
-    """What lerobot-train builds from a pi0 checkpoint's preprocessor: no swap, so no calibration."""
-    policy = make_policy()
+def test_a_pipeline_without_the_swap_step_is_refused_in_training(kit):
+    """What lerobot-train builds from a base checkpoint's preprocessor: no swap, so no calibration."""
+    policy = make_policy(kit=kit)
     batch = raw_observation(4)
     batch["action"] = torch.zeros(4, CHUNK, 4)
-    pre, _ = make_tag_pi0_pre_post_processors(policy.config)
+    pre, _ = kit.make_processors(policy.config)
     without = PolicyProcessorPipeline(
         steps=[s for s in pre.steps if not isinstance(s, CounterfactualSwapProcessorStep)],
         to_transition=pre.to_transition, to_output=pre.to_output,
     )
     policy.train()
-    with pytest.raises(ValueError, match="lerobot_tag.policies.tag_pi0.convert"):
+    with pytest.raises(ValueError, match=kit.convert_module.replace(".", r"\.")):
         policy.forward(without(dict(batch)))
     loss, _ = policy.forward(pre(dict(batch)))
     assert torch.isfinite(loss)
 
 
-def test_a_converted_pi0_checkpoint_fine_tunes_with_the_swap(tmp_path):
-    """pi0 weights -> tag_pi0 checkpoint with tag_pi0's processors -> lerobot-train --policy.path,
+def test_a_converted_base_checkpoint_fine_tunes_with_the_swap(kit, tmp_path):
+    """Base weights -> TAG checkpoint with the TAG processors -> lerobot-train --policy.path,
     swapping erased frames from the new dataset's frame store."""
-    source = make_policy(seed=3)
-    (tmp_path / "pi0").mkdir()
-    write_pi0_checkpoint(source, tmp_path / "pi0")
-    out = convert(ConvertConfig(str(tmp_path / "pi0"), str(tmp_path / "tag")), config=make_config())
-    assert json.loads((out / "config.json").read_text())["type"] == "tag_pi0"
+    source = make_policy(seed=3, kit=kit)
+    (tmp_path / "base").mkdir()
+    write_base_checkpoint(source, tmp_path / "base", kit)
+    convert = importlib.import_module(kit.convert_module).convert
+    out = convert(ConvertConfig(str(tmp_path / "base"), str(tmp_path / "tag")), config=make_config(kit))
+    assert json.loads((out / "config.json").read_text())["type"] == kit.type
     assert "tag_counterfactual_swap" in (out / "policy_preprocessor.json").read_text()
-    converted = TAGPI0Policy.from_pretrained(out)
+    converted = kit.policy_cls.from_pretrained(out)
     assert all(torch.equal(v, converted.state_dict()[k]) for k, v in source.state_dict().items())
 
     root = write_dataset(tmp_path / "data", erased_storage="sidecar")

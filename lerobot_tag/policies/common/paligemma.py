@@ -17,6 +17,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from lerobot.policies.pi0.configuration_pi0 import DEFAULT_IMAGE_SIZE
 from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
 from lerobot.policies.pi0.modeling_pi0 import (
     CONFIG_MAPPING,
@@ -27,6 +28,8 @@ from lerobot.policies.pi0.modeling_pi0 import (
 
 from ...guidance.config import FULL
 
+# pi0's and pi05's default image resolution (both configs use 224).
+PALIGEMMA_IMAGE_SIZE = DEFAULT_IMAGE_SIZE
 # LeRobot's joint attention reshapes to ``1 * 8 * head_dim`` (compute_layer_complete).
 PI0_JOINT_ATTENTION_HEADS = 8
 
@@ -78,6 +81,23 @@ MODEL_SIZES: dict[str, ModelSize] = {
 }
 
 KNOWN_MODEL_SIZES = (FULL, *MODEL_SIZES)
+
+
+def apply_paligemma_size(config, default_tokenizer_max_length: int, tokenizer_max_length: int | None = None) -> None:
+    """A small size sets its own resolution and prompt length (``tokenizer_max_length``, default the
+    size's) unless they were chosen explicitly."""
+    size = config.size
+    if size is None:
+        return
+    if tuple(config.image_resolution) == (PALIGEMMA_IMAGE_SIZE, PALIGEMMA_IMAGE_SIZE):
+        config.image_resolution = size.image_resolution
+    if config.tokenizer_max_length == default_tokenizer_max_length:
+        config.tokenizer_max_length = tokenizer_max_length or size.tokenizer_max_length
+    if config.image_resolution[0] % size.vision.patch_size:
+        raise ValueError(
+            f"image_resolution {config.image_resolution} is not a multiple of the patch size "
+            f"{size.vision.patch_size} of model_size={config.model_size}."
+        )
 
 
 def init_sized_paligemma_with_expert(

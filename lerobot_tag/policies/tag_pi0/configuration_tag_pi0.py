@@ -12,32 +12,16 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from lerobot.configs import PreTrainedConfig
-from lerobot.policies.pi0.configuration_pi0 import DEFAULT_IMAGE_SIZE, PI0Config
+from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
 from ...guidance.config import TAGConfigMixin, UncondMode
-from ..common.paligemma import MODEL_SIZES, ModelSize
+from ..common.paligemma import MODEL_SIZES, ModelSize, apply_paligemma_size
 from ..common.tokenizer import TINY_TOKENIZER_NAME
 
 PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
 PI0_DEFAULT_TOKENIZER_MAX_LENGTH = 48
 
 __all__ = ["TAGPI0Config", "UncondMode", "PALIGEMMA_TOKENIZER"]
-
-
-def apply_paligemma_size(config, default_tokenizer_max_length: int) -> None:
-    """A small size sets its own resolution and prompt length unless they were chosen explicitly."""
-    size = config.size
-    if size is None:
-        return
-    if tuple(config.image_resolution) == (DEFAULT_IMAGE_SIZE, DEFAULT_IMAGE_SIZE):
-        config.image_resolution = size.image_resolution
-    if config.tokenizer_max_length == default_tokenizer_max_length:
-        config.tokenizer_max_length = size.tokenizer_max_length
-    if config.image_resolution[0] % size.vision.patch_size:
-        raise ValueError(
-            f"image_resolution {config.image_resolution} is not a multiple of the patch size "
-            f"{size.vision.patch_size} of model_size={config.model_size}."
-        )
 
 
 @PreTrainedConfig.register_subclass("tag_pi0")

@@ -1,0 +1,28 @@
+"""A pi05 checkpoint as a tag_pi05 checkpoint, with tag_pi05's processors, for fine-tuning.
+
+    python -m lerobot_tag.policies.tag_pi05.convert --pretrained_path=lerobot/pi05_base \
+        --output_dir=checkpoints/tag_pi05_base
+    lerobot-train --policy.path=checkpoints/tag_pi05_base --dataset.repo_id=... --policy.counterfactual_prob=0.1
+
+Why: see :mod:`lerobot_tag.policies.common.convert`.
+"""
+
+from pathlib import Path
+
+from ..common.convert import ConvertConfig, convert_checkpoint, make_cli
+from .configuration_tag_pi05 import TAGPI05Config
+from .modeling_tag_pi05 import TAGPI05Policy
+from .processor_tag_pi05 import make_tag_pi05_pre_post_processors
+
+__all__ = ["ConvertConfig", "convert", "main"]
+
+
+def convert(cfg: ConvertConfig, config: TAGPI05Config | None = None) -> Path:
+    """``config`` replaces the checkpoint's (e.g. a small model size, which a pi05 config cannot name)."""
+    return convert_checkpoint(cfg, TAGPI05Policy, make_tag_pi05_pre_post_processors, config=config)
+
+
+main = make_cli(convert, "tag_pi05")
+
+if __name__ == "__main__":
+    main()
