@@ -1,41 +1,50 @@
-"""Latency of one action chunk: plain pi0 vs tag_pi0 vs the naive two-pass TAG (same model, batch 1).
+"""Latency of one action chunk: the plain policy vs TAG vs the naive two-pass TAG (same model, batch 1).
 
-    python benchmarks/guidance_overhead.py                 # tiny size on the CPU
-    python benchmarks/guidance_overhead.py --size full     # full pi0 (random weights), on a GPU if present
+    python benchmarks/guidance_overhead.py                          # tag_pi0, tiny size, on the CPU
+    python benchmarks/guidance_overhead.py --policy tag_pi05        # or tag_smolvla
+    python benchmarks/guidance_overhead.py --policy all             # the three, one after the other
+    python benchmarks/guidance_overhead.py --size full              # full size (random weights), bf16 on a GPU
 
-Prints a table and a JSON line. ``tag_pi0 (background, cached)`` is the steady state within an
-episode (the background embedding is cached); ``first call`` includes embedding the background.
-The goal: tag_pi0 at most 1.3x plain pi0 on a CPU and 1.25x on a GPU; the naive method costs ~2x.
+Prints a table and a JSON line per policy. "plain" is the TAG policy at w = 1, which is the LeRobot
+policy bit for bit (tests/policy/test_guidance.py). "background, cached" is the steady state within
+an episode (the background embedding is cached); "first call" includes embedding the background.
+Cases alternate in rounds (ABAB...), so drift on the machine hits every case alike; the JSON records
+the load average and torch's thread count, and a busy machine (load >= 0.5) is warned about, because
+load compresses the ratios. Goals: guided <= 1.3x plain on the CPU at the tiny size, <= 1.15x on a GPU.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+import os
+import platform
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import torch
 
-from lerobot.configs import FeatureType, PolicyFeature
-from lerobot.policies.pi0.modeling_pi0 import PI0Policy
+from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.policies.factory import get_policy_class
 
+import lerobot_tag
 from lerobot_tag import naming
-from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
-from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
-from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
-from lerobot_tag.policies.tag_pi0.reference import two_pass_tag
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
+POLICY_TYPES = ("tag_pi0", "tag_pi05", "tag_smolvla")
+BUSY_LOAD = 0.5
 
 
-def build(size: str, device: str, camera_res: int) -> TAGPI0Policy:
+def build(policy_type: str, size: str, device: str, camera_res: int):
     visual = PolicyFeature(FeatureType.VISUAL, (3, camera_res, camera_res))
-    cfg = TAGPI0Config(
+    config_cls = PreTrainedConfig.get_choice_class(policy_type)
+    kwargs = dict(
         model_size=size,
         device=device,
-        dtype="bfloat16" if size == "full" and device == "cuda" else "float32",
-        num_inference_steps=10,
         input_features={
             FRONT: visual,
             WRIST: visual,
@@ -44,22 +53,23 @@ def build(size: str, device: str, camera_res: int) -> TAGPI0Policy:
         },
         output_features={"action": PolicyFeature(FeatureType.ACTION, (7,))},
     )
+    kwargs[config_cls.tag_steps_field] = 10
+    if size == "full" and device == "cuda" and "dtype" in {f for f in config_cls.__dataclass_fields__}:
+        kwargs["dtype"] = "bfloat16"
     torch.manual_seed(0)
-    return TAGPI0Policy(cfg).eval()
+    return get_policy_class(policy_type)(config_cls(**kwargs)).eval()
 
 
 def observation(camera_res: int, seed: int) -> dict:
     g = torch.Generator().manual_seed(seed)
     obs = {k: torch.rand(1, 3, camera_res, camera_res, generator=g) for k in (FRONT, WRIST)}
     obs[naming.background_key(FRONT)] = torch.rand(1, 3, camera_res, camera_res, generator=torch.Generator().manual_seed(99))
-    obs["observation.state"] = torch.rand(1, 8, generator=g)
+    obs["observation.state"] = torch.rand(1, 8, generator=g) * 2 - 1
     obs["task"] = ["go to the red block"]
     return obs
 
 
-def timed(fn, device: str, repeats: int, warmup: int) -> list[float]:
-    for _ in range(warmup):
-        fn()
+def timed(fn, device: str, repeats: int) -> list[float]:
     out = []
     for _ in range(repeats):
         if device == "cuda":
@@ -72,34 +82,44 @@ def timed(fn, device: str, repeats: int, warmup: int) -> list[float]:
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--size", default="tiny", choices=["tiny", "full"])
-    parser.add_argument("--device", default=None, help="cpu or cuda (default: cuda if available)")
-    parser.add_argument("--repeats", type=int, default=30)
-    parser.add_argument("--warmup", type=int, default=5)
-    parser.add_argument("--camera-res", type=int, default=None, help="camera pixels (default: model resolution)")
-    args = parser.parse_args()
-    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
-    policy = build(args.size, device, args.camera_res or (64 if args.size == "tiny" else 224))
-    res = policy.config.image_resolution[0]
-    cam_res = args.camera_res or res
-    pre, _ = make_tag_pi0_pre_post_processors(policy.config)
-    batches = [pre(observation(cam_res, seed)) for seed in range(4)]
+def machine() -> dict:
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=Path(__file__).parent).stdout.strip()
+    info = {
+        "load_avg_1min": os.getloadavg()[0],
+        "torch_threads": torch.get_num_threads(),
+        "cpu": platform.processor() or platform.machine(),
+        "torch": torch.__version__,
+        "lerobot_tag": lerobot_tag.__version__,
+        "commit": commit or None,
+    }
+    if torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name()
+    return info
+
+
+def run_policy(policy_type: str, args, device: str) -> dict:
+    size = args.size
+    camera_res = args.camera_res or (64 if size == "tiny" else 224)
+    policy = build(policy_type, size, device, camera_res)
+    two_pass_tag = importlib.import_module(f"lerobot_tag.policies.{policy_type}.reference").two_pass_tag
+    from lerobot.policies.factory import make_pre_post_processors
+
+    pre, _ = make_pre_post_processors(policy.config)
+    batches = [pre(observation(camera_res, seed)) for seed in range(4)]
     for b in batches:  # "erase" embeds its image every call; any image stands in for the erased frame
         b[naming.erased_key(FRONT)] = b[FRONT].flip(-1)
     noise = torch.randn(1, policy.config.chunk_size, policy.config.max_action_dim, device=device)
     calls = iter(range(10**9))
+    w = 1.25
 
     def batch():
         return batches[next(calls) % len(batches)]
 
-    def plain():
-        PI0Policy.predict_action_chunk(policy, batch(), noise=noise)
-
-    def tag(mode: str, reset: bool = False):
+    def tag(mode: str, scale: float = w, reset: bool = False):
         def run():
             policy.config.uncond_mode = mode
+            policy.config.guidance_scale = scale
             if reset:
                 policy.reset()
             policy.predict_action_chunk(batch(), noise=noise)
@@ -107,38 +127,61 @@ def main() -> None:
         return run
 
     def naive():
+        policy.config.guidance_scale = w
         b = batch()
         uncond = dict(b)
         uncond[FRONT] = b[naming.background_key(FRONT)]
-        two_pass_tag(policy, b, uncond, policy.config.guidance_scale, noise)
+        two_pass_tag(policy, b, uncond, w, noise)
 
     cases = {
-        "pi0 (plain)": plain,
-        "tag_pi0 background, cached": tag("background"),
-        "tag_pi0 black, cached": tag("black"),
-        "tag_pi0 background, first call": tag("background", reset=True),
-        "tag_pi0 erase (per-frame embed)": tag("erase"),
+        "plain (w = 1)": tag("background", scale=1.0),
+        "TAG background, cached": tag("background"),
+        "TAG black, cached": tag("black"),
+        "TAG background, first call": tag("background", reset=True),
+        "TAG erase (per-frame embed)": tag("erase"),
         "naive two-pass TAG": naive,
     }
-
-    results = {}
+    samples: dict[str, list[float]] = {name: [] for name in cases}
     with torch.inference_mode():
-        # Interleave rounds so that drift on a shared machine hits every case alike.
-        samples = {name: [] for name in cases}
-        rounds = 3
-        for _ in range(rounds):
+        for fn in cases.values():
+            timed(fn, device, args.warmup)
+        per_round = max(1, args.repeats // args.rounds)
+        for _ in range(args.rounds):
             for name, fn in cases.items():
-                samples[name] += timed(fn, device, max(1, args.repeats // rounds), args.warmup)
-    base = statistics.median(samples["pi0 (plain)"])
-    print(f"\nguidance overhead: model_size={args.size} device={device} batch=1 steps=10 "
-          f"images={res}px chunk={policy.config.chunk_size} threads={torch.get_num_threads()}")
-    print(f"{'case':<36}{'median ms':>12}{'ratio':>8}")
+                samples[name] += timed(fn, device, per_round)
+    base = statistics.median(samples["plain (w = 1)"])
+    results = {}
+    print(f"\n{policy_type}: model_size={size} device={device} batch=1 steps=10 camera={camera_res}px "
+          f"chunk={policy.config.chunk_size} threads={torch.get_num_threads()}")
+    print(f"{'case':<32}{'median ms':>12}{'ratio':>8}")
     for name, s in samples.items():
         med = statistics.median(s)
-        results[name] = {"median_ms": med * 1e3, "ratio_vs_pi0": med / base, "n": len(s)}
-        print(f"{name:<36}{med * 1e3:>12.2f}{med / base:>8.2f}")
-    print(json.dumps({"benchmark": "guidance_overhead", "model_size": args.size, "device": device,
-                      "params_M": sum(p.numel() for p in policy.parameters()) / 1e6, "results": results}))
+        results[name] = {"median_ms": med * 1e3, "ratio_vs_plain": med / base, "n": len(s)}
+        print(f"{name:<32}{med * 1e3:>12.2f}{med / base:>8.2f}")
+    return {"benchmark": "guidance_overhead", "policy_type": policy_type, "model_size": size, "device": device,
+            "guidance_scale": w, "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
+            "rounds": args.rounds, "results": results}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy", default="tag_pi0", choices=[*POLICY_TYPES, "all"])
+    parser.add_argument("--size", default="tiny", choices=["tiny", "full"])
+    parser.add_argument("--device", default=None, help="cpu or cuda (default: cuda if available)")
+    parser.add_argument("--repeats", type=int, default=30, help="timed calls per case, over all rounds")
+    parser.add_argument("--rounds", type=int, default=6, help="ABAB rounds the repeats are split into")
+    parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--camera-res", type=int, default=None, help="camera pixels (default: model resolution)")
+    args = parser.parse_args()
+    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    info = machine()
+    if device == "cpu" and info["load_avg_1min"] >= BUSY_LOAD:
+        print(f"warning: load average {info['load_avg_1min']:.2f} >= {BUSY_LOAD}: the machine is busy, and load "
+              "compresses the ratios; rerun on a quiet machine before quoting them.", file=sys.stderr)
+    for policy_type in POLICY_TYPES if args.policy == "all" else (args.policy,):
+        out = run_policy(policy_type, args, device)
+        out["machine"] = {**info, "load_avg_1min_after": os.getloadavg()[0]}
+        print(json.dumps(out))
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ DISCOVER = textwrap.dedent(
     import sys
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.utils.import_utils import register_third_party_plugins
-    TYPES = {"tag_pi0": "TAGPI0Policy", "tag_pi05": "TAGPI05Policy"}
+    TYPES = {"tag_pi0": "TAGPI0Policy", "tag_pi05": "TAGPI05Policy", "tag_smolvla": "TAGSmolVLAPolicy"}
     assert not set(TYPES) & set(PreTrainedConfig.get_known_choices())
     register_third_party_plugins()  # what lerobot-train and lerobot-eval do first
     assert set(TYPES) <= set(PreTrainedConfig.get_known_choices())

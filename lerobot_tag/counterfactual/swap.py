@@ -133,17 +133,28 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         episodes = torch.as_tensor(complementary["episode_index"]).flatten()[rows].tolist()
         indices = torch.as_tensor(complementary["index"]).flatten()[rows].tolist()
         states = observation.get(OBS_STATE)
+        if states is not None and states.ndim == 3:
+            states = states[:, -1]  # an observation window (B, T, D): the sample's own frame is the last
         states = None if states is None else states[rows]
         for cam in cameras:
-            frames = store.read(naming.erased_key(cam), episodes, indices, states=states)
             real = observation[cam]
-            if frames.shape[1:] != real.shape[1:]:
+            # Policies with observation_delta_indices (SmolVLA: [0]) get cameras as (B, T, C, H, W).
+            window = real.ndim == 5
+            if window and real.shape[1] != 1:
+                raise ValueError(
+                    f"{cam} comes as a window of {real.shape[1]} frames (n_obs_steps > 1), but the frame store "
+                    "holds each sample's own erased frame only; store the erased stream as a LeRobot feature "
+                    "(lerobot-tag-record --stream_storage=image) so the dataset windows it too, or use n_obs_steps=1."
+                )
+            frames = store.read(naming.erased_key(cam), episodes, indices, states=states)
+            if frames.shape[1:] != real.shape[-3:]:
                 raise ValueError(
                     f"stored {naming.erased_key(cam)} frames have shape {tuple(frames.shape[1:])}, the camera "
-                    f"{tuple(real.shape[1:])}; store the streams at the camera's resolution."
+                    f"{tuple(real.shape[-3:])}; store the streams at the camera's resolution."
                 )
             real = real.clone()
-            real[rows.to(real.device)] = frames.to(device=real.device, dtype=real.dtype)
+            frames = frames.to(device=real.device, dtype=real.dtype)
+            real[rows.to(real.device)] = frames[:, None] if window else frames
             observation[cam] = real
 
     def get_config(self) -> dict[str, Any]:

@@ -16,6 +16,8 @@ from lerobot.policies.pi0.configuration_pi0 import PI0Config
 from lerobot.policies.pi0.modeling_pi0 import PI0Policy
 from lerobot.policies.pi05.configuration_pi05 import PI05Config
 from lerobot.policies.pi05.modeling_pi05 import PI05Policy
+from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
 from safetensors.torch import save_file
 
 from lerobot_tag import naming
@@ -27,6 +29,10 @@ from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
 from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Policy
 from lerobot_tag.policies.tag_pi05.processor_tag_pi05 import make_tag_pi05_pre_post_processors
 from lerobot_tag.policies.tag_pi05.reference import two_pass_tag as pi05_two_pass
+from lerobot_tag.policies.tag_smolvla.configuration_tag_smolvla import TAGSmolVLAConfig
+from lerobot_tag.policies.tag_smolvla.modeling_tag_smolvla import TAGSmolVLAPolicy
+from lerobot_tag.policies.tag_smolvla.processor_tag_smolvla import make_tag_smolvla_pre_post_processors
+from lerobot_tag.policies.tag_smolvla.reference import two_pass_tag as smolvla_two_pass
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
 RES = 64
@@ -36,6 +42,20 @@ CHUNK = 8
 
 def paligemma_vision_tower(policy):
     return policy.model.paligemma_with_expert.paligemma.model.vision_tower
+
+
+def smolvlm_vision_tower(policy):
+    return policy.model.vlm_with_expert.get_vlm_model().vision_model
+
+
+def base_predict_action_chunk(policy, batch, noise, **kwargs):
+    """The LeRobot base policy's own chunk, called on the TAG policy (same weights and noise)."""
+    return KITS[policy.name].base_policy_cls.predict_action_chunk(policy, batch, noise=noise, **kwargs)
+
+
+def smolvla_plain_chunk(policy, batch, noise, **kwargs):
+    """SmolVLA's predict_action_chunk calls the (guided) ``_get_action_chunk`` override: go to LeRobot's."""
+    return SmolVLAPolicy._get_action_chunk(policy, SmolVLAPolicy._prepare_batch(policy, batch), noise, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -51,16 +71,18 @@ class Kit:
     two_pass: Callable  # (policy, cond_batch, uncond_batch, w, noise) -> (actions, norms)
     vision_tower: Callable  # policy -> the module that embeds one camera image
     convert_module: str
-
-    def plain_chunk(self, policy, batch, noise):
-        return self.base_policy_cls.predict_action_chunk(policy, batch, noise=noise)
+    plain_chunk: Callable = base_predict_action_chunk  # (policy, batch, noise, **rtc) -> the plain chunk
 
 
 PI0 = Kit("tag_pi0", TAGPI0Config, TAGPI0Policy, PI0Config, PI0Policy, make_tag_pi0_pre_post_processors,
           pi0_two_pass, paligemma_vision_tower, "lerobot_tag.policies.tag_pi0.convert")
 PI05 = Kit("tag_pi05", TAGPI05Config, TAGPI05Policy, PI05Config, PI05Policy, make_tag_pi05_pre_post_processors,
            pi05_two_pass, paligemma_vision_tower, "lerobot_tag.policies.tag_pi05.convert")
-KITS = {k.type: k for k in (PI0, PI05)}
+SMOLVLA = Kit("tag_smolvla", TAGSmolVLAConfig, TAGSmolVLAPolicy, SmolVLAConfig, SmolVLAPolicy,
+              make_tag_smolvla_pre_post_processors, smolvla_two_pass, smolvlm_vision_tower,
+              "lerobot_tag.policies.tag_smolvla.convert", smolvla_plain_chunk)
+KITS = {k.type: k for k in (PI0, PI05, SMOLVLA)}
+PALIGEMMA_KITS = (PI0, PI05)
 
 
 def features(streams=(naming.Stream.ERASED, naming.Stream.BACKGROUND, naming.Stream.TARGET_MASK)):
@@ -159,11 +181,12 @@ class SiglipCalls:
         self.rows = 0
         self.calls = 0
         tower = KITS[policy.name].vision_tower(policy)
-        self._handle = tower.register_forward_hook(self._hook)
+        self._handle = tower.register_forward_hook(self._hook, with_kwargs=True)
 
-    def _hook(self, module, args, output):
+    def _hook(self, module, args, kwargs, output):
+        pixels = kwargs["pixel_values"] if "pixel_values" in kwargs else args[0]  # SmolVLM passes keywords
         self.calls += 1
-        self.rows += args[0].shape[0]
+        self.rows += pixels.shape[0]
 
     def reset(self):
         self.rows = self.calls = 0

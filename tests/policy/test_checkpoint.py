@@ -20,7 +20,7 @@ from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Pytorch
 from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
 from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Pytorch
 
-from .helpers import make_config, make_policy, noise_for, raw_observation, write_base_checkpoint
+from .helpers import PALIGEMMA_KITS, make_config, make_policy, noise_for, raw_observation, write_base_checkpoint
 
 
 def assert_same_weights(a, b, skip=()):
@@ -60,13 +60,21 @@ def test_missing_weights_is_an_error_not_random_weights(kit, tmp_path):
         kit.policy_cls.from_pretrained(tmp_path)
 
 
-@pytest.mark.parametrize("openpi_keys", [False, True])
-def test_plain_base_checkpoint_loads_with_weights_unchanged(kit, tmp_path, openpi_keys):
+def test_plain_base_checkpoint_loads_with_weights_unchanged(kit, tmp_path):
     source = make_policy(seed=7, kit=kit)
-    write_base_checkpoint(source, tmp_path, kit, openpi_keys)
+    write_base_checkpoint(source, tmp_path, kit)
     assert json.loads((tmp_path / "config.json").read_text())["type"] == kit.type.removeprefix("tag_")
     loaded = kit.policy_cls.from_pretrained(tmp_path, config=make_config(kit, guidance_scale=1.25))
-    assert_same_weights(source, loaded, skip=("lm_head",) if openpi_keys else ())
+    assert_same_weights(source, loaded)
+
+
+@pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=lambda k: k.type)
+def test_openpi_named_checkpoint_loads_with_weights_unchanged(kit, tmp_path):
+    """openpi conversions of pi0 / pi05 (older names, no lm heads) go through the base's key fixer."""
+    source = make_policy(seed=7, kit=kit)
+    write_base_checkpoint(source, tmp_path, kit, openpi_keys=True)
+    loaded = kit.policy_cls.from_pretrained(tmp_path, config=make_config(kit))
+    assert_same_weights(source, loaded, skip=("lm_head",))
 
 
 def test_base_config_converts_with_every_field(kit):

@@ -7,8 +7,9 @@ from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
 from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
+from lerobot_tag.policies.tag_smolvla.configuration_tag_smolvla import TAGSmolVLAConfig
 
-from .helpers import FRONT, PI0, PI05, WRIST, make_config
+from .helpers import FRONT, PALIGEMMA_KITS, PI0, PI05, WRIST, make_config
 
 
 @pytest.mark.parametrize(
@@ -22,12 +23,17 @@ from .helpers import FRONT, PI0, PI05, WRIST, make_config
         ({"guided_cameras": ["wrist"]}, "wrist cameras"),
         ({"guided_cameras": ["top"]}, "not cameras of this policy"),
         ({"background_images": {"wrist": "/x.png"}}, "guided .non-wrist. cameras"),
-        ({"image_resolution": (72, 72)}, "multiple of the patch size"),
     ],
 )
 def test_bad_values_raise_clear_errors(kit, overrides, message):
     with pytest.raises(ValueError, match=message):
         make_config(kit, **overrides).validate_features()
+
+
+@pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=lambda k: k.type)
+def test_an_image_size_off_the_patch_grid_is_refused(kit):
+    with pytest.raises(ValueError, match="multiple of the patch size"):
+        make_config(kit, image_resolution=(72, 72))
 
 
 def test_an_unknown_mode_set_on_a_live_config_fails_as_at_construction(kit):
@@ -51,7 +57,8 @@ def test_tiny_sizes_choose_their_own_resolution_and_prompt_length():
     assert make_config(PI05, tokenizer_max_length=48).tokenizer_max_length == 48  # an explicit choice stays
 
 
-@pytest.mark.parametrize("config_cls", [TAGPI0Config, TAGPI05Config], ids=["tag_pi0", "tag_pi05"])
+@pytest.mark.parametrize("config_cls", [TAGPI0Config, TAGPI05Config, TAGSmolVLAConfig],
+                         ids=["tag_pi0", "tag_pi05", "tag_smolvla"])
 def test_cli_fields_parse_with_draccus(config_cls):
     cfg = draccus.parse(
         config_cls,

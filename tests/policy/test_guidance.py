@@ -159,7 +159,7 @@ def test_rtc_path_works_with_guidance(kit):
     assert (with_rtc - first).abs().max() > 1e-5  # RTC's prefix guidance acted on the guided velocity
     # At w == 1 the RTC path is LeRobot's own.
     policy.config.guidance_scale = 1.0
-    plain = kit.base_policy_cls.predict_action_chunk(policy, batch, noise=noise.clone(), **kwargs)
+    plain = kit.plain_chunk(policy, batch, noise.clone(), **kwargs)
     assert torch.equal(policy.predict_action_chunk(batch, noise=noise.clone(), **kwargs), plain)
 
 

@@ -5,6 +5,8 @@ import shutil
 import pytest
 import torch
 from lerobot.processor import ProcessorStepRegistry
+from lerobot.processor.converters import batch_to_transition
+from lerobot.lerobot_types import TransitionKey
 
 from lerobot_tag import naming
 from lerobot_tag.counterfactual import (
@@ -107,6 +109,22 @@ def test_swap_reads_the_frame_store_only_for_swapped_samples(tmp_path, monkeypat
     assert torch.equal(out[FRONT][swapped], erased[swapped])  # each sample got its own frame
     assert torch.equal(out[FRONT][~swapped], batch[FRONT][~swapped])
     assert torch.equal(out[WRIST], batch[WRIST])
+
+
+def test_the_store_swap_handles_an_observation_window_of_one_frame(tmp_path):
+    """SmolVLA's observation_delta_indices=[0] makes LeRobot deliver cameras (B, 1, C, H, W) and the
+    state (B, 1, D); a longer window is refused, since the store holds each sample's own frame only."""
+    batch, erased = _store_batch(tmp_path, n=40, episodes=2)
+    windowed = {k: (v[:, None] if k in (FRONT, WRIST, "observation.state") else v) for k, v in batch.items()}
+    step = CounterfactualSwapProcessorStep(prob=0.5, guided_cameras=[FRONT], frames_root=str(tmp_path))
+    torch.manual_seed(0)
+    out = step(batch_to_transition(dict(windowed)))[TransitionKey.OBSERVATION]
+    swapped = out[FRONT].flatten(1).ne(windowed[FRONT].flatten(1)).any(1)
+    assert out[FRONT].shape == windowed[FRONT].shape and 5 < swapped.sum() < 35
+    assert torch.equal(out[FRONT][swapped, 0], erased[swapped])
+    two = dict(windowed, **{FRONT: windowed[FRONT].expand(-1, 2, -1, -1, -1)})
+    with pytest.raises(ValueError, match="window of 2 frames"):
+        step(batch_to_transition(two))
 
 
 def test_a_loaded_swap_step_follows_the_run_being_trained(tmp_path):
