@@ -3,9 +3,11 @@
     python benchmarks/guidance_overhead.py                          # tag_pi0, tiny size, on the CPU
     python benchmarks/guidance_overhead.py --policy tag_pi05        # or tag_smolvla
     python benchmarks/guidance_overhead.py --policy all             # the three, one after the other
+    python benchmarks/guidance_overhead.py --chunk-size 10          # the tag_clutter recipe's chunk
     python benchmarks/guidance_overhead.py --size full              # full size (random weights), bf16 on a GPU
 
-Prints a table and a JSON line per policy. "plain" is the TAG policy at w = 1, which is the LeRobot
+Prints a table and a JSON line per policy; a ratio is the median over rounds of the case's median
+against plain's median in the same round, with the range over rounds. "plain" is the TAG policy at w = 1, which is the LeRobot
 policy bit for bit (tests/policy/test_guidance.py). "background, cached" is the steady state within
 an episode (the background embedding is cached); "first call" includes embedding the background.
 Cases alternate in rounds (ABAB...), so drift on the machine hits every case alike; the JSON records
@@ -39,7 +41,7 @@ POLICY_TYPES = ("tag_pi0", "tag_pi05", "tag_smolvla")
 BUSY_LOAD = 0.5
 
 
-def build(policy_type: str, size: str, device: str, camera_res: int):
+def build(policy_type: str, size: str, device: str, camera_res: int, chunk_size: int | None = None):
     visual = PolicyFeature(FeatureType.VISUAL, (3, camera_res, camera_res))
     config_cls = PreTrainedConfig.get_choice_class(policy_type)
     kwargs = dict(
@@ -54,6 +56,8 @@ def build(policy_type: str, size: str, device: str, camera_res: int):
         output_features={"action": PolicyFeature(FeatureType.ACTION, (7,))},
     )
     kwargs[config_cls.tag_steps_field] = 10
+    if chunk_size:
+        kwargs.update(chunk_size=chunk_size, n_action_steps=chunk_size)
     if size == "full" and device == "cuda" and "dtype" in {f for f in config_cls.__dataclass_fields__}:
         kwargs["dtype"] = "bfloat16"
     torch.manual_seed(0)
@@ -101,7 +105,7 @@ def machine() -> dict:
 def run_policy(policy_type: str, args, device: str) -> dict:
     size = args.size
     camera_res = args.camera_res or (64 if size == "tiny" else 224)
-    policy = build(policy_type, size, device, camera_res)
+    policy = build(policy_type, size, device, camera_res, args.chunk_size)
     two_pass_tag = importlib.import_module(f"lerobot_tag.policies.{policy_type}.reference").two_pass_tag
     from lerobot.policies.factory import make_pre_post_processors
 
@@ -142,24 +146,30 @@ def run_policy(policy_type: str, args, device: str) -> dict:
         "naive two-pass TAG": naive,
     }
     samples: dict[str, list[float]] = {name: [] for name in cases}
+    round_medians: dict[str, list[float]] = {name: [] for name in cases}
     with torch.inference_mode():
         for fn in cases.values():
             timed(fn, device, args.warmup)
         per_round = max(1, args.repeats // args.rounds)
         for _ in range(args.rounds):
             for name, fn in cases.items():
-                samples[name] += timed(fn, device, per_round)
-    base = statistics.median(samples["plain (w = 1)"])
+                times = timed(fn, device, per_round)
+                samples[name] += times
+                round_medians[name].append(statistics.median(times))
+    plain = round_medians["plain (w = 1)"]
     results = {}
     print(f"\n{policy_type}: model_size={size} device={device} batch=1 steps=10 camera={camera_res}px "
-          f"chunk={policy.config.chunk_size} threads={torch.get_num_threads()}")
-    print(f"{'case':<32}{'median ms':>12}{'ratio':>8}")
+          f"chunk={policy.config.chunk_size} threads={torch.get_num_threads()} rounds={args.rounds}")
+    print(f"{'case':<32}{'median ms':>12}{'ratio':>8}{'round range':>16}")
     for name, s in samples.items():
-        med = statistics.median(s)
-        results[name] = {"median_ms": med * 1e3, "ratio_vs_plain": med / base, "n": len(s)}
-        print(f"{name:<32}{med * 1e3:>12.2f}{med / base:>8.2f}")
+        # Each round's median against plain's median of the same round: drift between rounds cancels.
+        ratios = [m / b for m, b in zip(round_medians[name], plain, strict=True)]
+        ratio = statistics.median(ratios)
+        results[name] = {"median_ms": statistics.median(s) * 1e3, "ratio_vs_plain": ratio,
+                         "ratio_min": min(ratios), "ratio_max": max(ratios), "n": len(s)}
+        print(f"{name:<32}{statistics.median(s) * 1e3:>12.2f}{ratio:>8.2f}{min(ratios):>8.2f}-{max(ratios):.2f}")
     return {"benchmark": "guidance_overhead", "policy_type": policy_type, "model_size": size, "device": device,
-            "guidance_scale": w, "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
+            "guidance_scale": w, "chunk_size": policy.config.chunk_size, "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
             "rounds": args.rounds, "results": results}
 
 
@@ -168,10 +178,12 @@ def main() -> None:
     parser.add_argument("--policy", default="tag_pi0", choices=[*POLICY_TYPES, "all"])
     parser.add_argument("--size", default="tiny", choices=["tiny", "full"])
     parser.add_argument("--device", default=None, help="cpu or cuda (default: cuda if available)")
-    parser.add_argument("--repeats", type=int, default=30, help="timed calls per case, over all rounds")
-    parser.add_argument("--rounds", type=int, default=6, help="ABAB rounds the repeats are split into")
+    parser.add_argument("--repeats", type=int, default=60, help="timed calls per case, over all rounds")
+    parser.add_argument("--rounds", type=int, default=12, help="ABAB rounds the repeats are split into")
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--camera-res", type=int, default=None, help="camera pixels (default: model resolution)")
+    parser.add_argument("--chunk-size", type=int, default=None,
+                        help="actions per chunk (default: the policy's, 50; the tag_clutter recipe uses 10)")
     args = parser.parse_args()
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     info = machine()

@@ -1,14 +1,15 @@
-"""lerobot-tag: Target-Agnostic Guidance (TAG) for LeRobot's pi0.
+"""lerobot-tag: Target-Agnostic Guidance (TAG) for LeRobot's flow-matching policies.
 
 Importing this package registers, in LeRobot's registries:
-- the ``tag_pi0`` policy type (config, policy, processors) and its processor steps;
+- the ``tag_pi0``, ``tag_pi05`` and ``tag_smolvla`` policy types (config, policy, processors) and
+  their processor steps;
 - the ``tag_clutter`` env type and its gymnasium ids.
 """
 
 from . import naming  # noqa: F401
 from .policies import tag_pi0  # noqa: F401  (registers the policy and its processor steps)
-from .policies import tag_smolvla  # noqa: F401
 from .policies import tag_pi05  # noqa: F401
+from .policies import tag_smolvla  # noqa: F401
 from . import envs  # noqa: F401  (registers the tag_clutter env config and gym ids)
 
 __version__ = "0.1.0"
