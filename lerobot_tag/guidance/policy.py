@@ -21,7 +21,7 @@ from torch import Tensor, nn
 
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION
+from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 from lerobot.utils.import_utils import require_package
 
 from ..counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, training_context
@@ -44,9 +44,16 @@ class TAGPolicyMixin:
         """The base policy's own image preprocessing: images and masks in ``image_features`` order."""
         return self._preprocess_images(batch)
 
+    # Whether the model reads the state as its own input (pi0: an expert token, SmolVLA: a prefix token);
+    # pi05 writes it into the prompt tokens instead.
+    tag_state_input: bool = True
+
     def _tag_prefix_inputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """The per-sample prefix inputs besides images (tokens, masks, state), shared by both branches."""
-        raise NotImplementedError
+        """The per-sample inputs besides images, shared by both branches: tokens, masks and the state."""
+        inputs = {"tokens": batch[OBS_LANGUAGE_TOKENS], "masks": batch[OBS_LANGUAGE_ATTENTION_MASK]}
+        if self.tag_state_input:
+            inputs["state"] = self.prepare_state(batch)
+        return inputs
 
     def _tag_finish_actions(self, actions: Tensor) -> Tensor:
         """The base policy's post-processing of a sampled chunk (unpadding)."""

@@ -5,8 +5,6 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import torch
-from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
 from safetensors.torch import save_file
@@ -16,27 +14,17 @@ from lerobot_tag.policies.tag_smolvla.modeling_tag_smolvla import TAGSmolVLAPoli
 from lerobot_tag.policies.tag_smolvla.processor_tag_smolvla import make_tag_smolvla_pre_post_processors
 from lerobot_tag.policies.tag_smolvla.smolvlm_config import local_smolvlm
 
-from .helpers import ACTION_DIM, CHUNK, features
+from . import helpers
 
 NUM_STEPS = 10  # SmolVLA's default number of Euler steps
 
 
 def make_config(**overrides) -> TAGSmolVLAConfig:
-    kwargs = dict(
-        model_size="tiny",
-        device="cpu",
-        chunk_size=CHUNK,
-        n_action_steps=CHUNK,
-        input_features=features(),
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
-    )
-    kwargs.update(overrides)
-    return TAGSmolVLAConfig(**kwargs)
+    return helpers.make_config(helpers.SMOLVLA, **overrides)
 
 
 def make_policy(seed: int = 0, **overrides) -> TAGSmolVLAPolicy:
-    torch.manual_seed(seed)
-    return TAGSmolVLAPolicy(make_config(**overrides)).eval()
+    return helpers.make_policy(seed, helpers.SMOLVLA, **overrides)
 
 
 def preprocess(policy, obs: dict) -> dict:

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 import torch
 from torch import Tensor, nn
@@ -27,7 +28,9 @@ from lerobot.policies.pi0.modeling_pi0 import (
 )
 
 from ...guidance.config import FULL
+from .tokenizer import load_tokenizer
 
+PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
 # pi0's and pi05's default image resolution (both configs use 224).
 PALIGEMMA_IMAGE_SIZE = DEFAULT_IMAGE_SIZE
 # LeRobot's joint attention reshapes to ``1 * 8 * head_dim`` (compute_layer_complete).
@@ -169,6 +172,72 @@ def init_sized_paligemma_with_expert(
     module.gemma_expert.model.embed_tokens = None
     module.to_bfloat16_for_selected_params(precision)
     module._set_requires_grad()
+
+
+def init_small_pi_model(
+    module: nn.Module,
+    config,
+    rtc_processor,
+    paligemma_cls: type,
+    own_layers: Callable[[int], dict[str, nn.Module]],
+    expert_adarms: bool = False,
+) -> None:
+    """What ``PI0Pytorch.__init__`` / ``PI05Pytorch.__init__`` do, at ``config.size`` (their own
+    ``__init__`` always builds the 2B shapes): the PaliGemma + expert modules of ``paligemma_cls``
+    (pi0's or pi05's class), the action projections, and the layers each base adds itself
+    (``own_layers(expert_width)``: pi0's state and action-time MLP, pi05's time MLP)."""
+    size = config.size
+    nn.Module.__init__(module)
+    module.config = config
+    module.rtc_processor = rtc_processor
+    if config.image_resolution[0] != config.image_resolution[1]:
+        raise ValueError(f"PaliGemma expects square images, got image_resolution={config.image_resolution}")
+    module.paligemma_with_expert = paligemma_cls.__new__(paligemma_cls)
+    init_sized_paligemma_with_expert(
+        module.paligemma_with_expert,
+        size,
+        vocab_size=len(load_tokenizer(config.resolved_tokenizer_name)),
+        precision=config.dtype,
+        image_size=config.image_resolution[0],
+        freeze_vision_encoder=config.freeze_vision_encoder,
+        train_expert_only=config.train_expert_only,
+        expert_adarms=expert_adarms,
+    )
+    width = size.expert.width
+    module.action_in_proj = nn.Linear(config.max_action_dim, width)
+    module.action_out_proj = nn.Linear(width, config.max_action_dim)
+    for name, layer in own_layers(width).items():
+        setattr(module, name, layer)
+    module.gradient_checkpointing_enabled = False
+    if config.compile_model:
+        torch.set_float32_matmul_precision("high")
+        module.sample_actions = torch.compile(module.sample_actions, mode=config.compile_mode)
+        module.forward = torch.compile(module.forward, mode=config.compile_mode)
+
+
+def fix_openpi_state_dict(policy, state_dict: dict[str, Tensor]) -> dict[str, Tensor]:
+    """A pi0 / pi05 checkpoint's keys as the module names them: the base policy's own key fixer (openpi
+    names) and the ``model.`` prefix. Used as the policies' ``_tag_fix_state_dict``."""
+    state_dict = policy._fix_pytorch_state_dict_keys(state_dict, policy.config)
+    return {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}
+
+
+class PaliGemmaSizes:
+    """The small-size properties of the pi0 and pi05 TAG configs (mixed in before ``TAGConfigMixin``)."""
+
+    # The built-in word tokenizer of the small sizes.
+    tag_tiny_tokenizer: ClassVar[str]
+
+    @property
+    def size(self) -> ModelSize | None:
+        """The small-model shapes, or None for LeRobot's full size."""
+        return MODEL_SIZES.get(self.model_size)
+
+    @property
+    def resolved_tokenizer_name(self) -> str:
+        if self.tokenizer_name:
+            return self.tokenizer_name
+        return PALIGEMMA_TOKENIZER if self.size is None else self.tag_tiny_tokenizer
 
 
 class PaliGemmaPrefix:

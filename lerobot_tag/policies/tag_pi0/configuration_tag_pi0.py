@@ -15,10 +15,9 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
 from ...guidance.config import TAGConfigMixin, UncondMode
-from ..common.paligemma import MODEL_SIZES, ModelSize, apply_paligemma_size
+from ..common.paligemma import MODEL_SIZES, PALIGEMMA_TOKENIZER, PaliGemmaSizes, apply_paligemma_size
 from ..common.tokenizer import TINY_TOKENIZER_NAME
 
-PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
 PI0_DEFAULT_TOKENIZER_MAX_LENGTH = 48
 
 __all__ = ["TAGPI0Config", "UncondMode", "PALIGEMMA_TOKENIZER"]
@@ -26,25 +25,15 @@ __all__ = ["TAGPI0Config", "UncondMode", "PALIGEMMA_TOKENIZER"]
 
 @PreTrainedConfig.register_subclass("tag_pi0")
 @dataclass
-class TAGPI0Config(TAGConfigMixin, PI0Config):
+class TAGPI0Config(PaliGemmaSizes, TAGConfigMixin, PI0Config):
     tag_model_sizes: ClassVar[tuple[str, ...]] = tuple(MODEL_SIZES)
     tag_base_config: ClassVar[type] = PI0Config
     tag_base_type: ClassVar[str] = "pi0"
+    tag_tiny_tokenizer: ClassVar[str] = TINY_TOKENIZER_NAME
 
     def __post_init__(self):
         super().__post_init__()
         apply_paligemma_size(self, PI0_DEFAULT_TOKENIZER_MAX_LENGTH)
-
-    @property
-    def size(self) -> ModelSize | None:
-        """The small-model shapes, or None for LeRobot's full pi0."""
-        return MODEL_SIZES.get(self.model_size)
-
-    @property
-    def resolved_tokenizer_name(self) -> str:
-        if self.tokenizer_name:
-            return self.tokenizer_name
-        return PALIGEMMA_TOKENIZER if self.size is None else TINY_TOKENIZER_NAME
 
     @classmethod
     def from_pi0_config(cls, config: PI0Config, **overrides) -> TAGPI0Config:

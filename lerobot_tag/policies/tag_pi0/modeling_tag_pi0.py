@@ -8,16 +8,13 @@ token. Training is pi0's own loss: the counterfactual swap is a processor step.
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor, nn
 
 from lerobot.policies.pi0.modeling_pi0 import PaliGemmaWithExpertModel, PI0Policy, PI0Pytorch
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
-from lerobot.utils.constants import OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 
 from ...guidance import GuidedSamplerMixin, TAGPolicyMixin
-from ..common.paligemma import PaliGemmaPrefix, PaliGemmaPrefixAdapter, init_sized_paligemma_with_expert
-from ..common.tokenizer import load_tokenizer
+from ..common.paligemma import PaliGemmaPrefix, PaliGemmaPrefixAdapter, fix_openpi_state_dict, init_small_pi_model
 from .configuration_tag_pi0 import TAGPI0Config
 
 
@@ -25,37 +22,14 @@ class TAGPI0Pytorch(PaliGemmaPrefixAdapter, GuidedSamplerMixin, PI0Pytorch):
     """pi0's flow-matching model plus the guided sampler; the full size is LeRobot's model unchanged."""
 
     def __init__(self, config: TAGPI0Config, rtc_processor: RTCProcessor | None = None):
-        size = config.size
-        if size is None:
+        if config.size is None:
             super().__init__(config, rtc_processor=rtc_processor)
             return
-        # PI0Pytorch.__init__ always builds the 2B shapes, so a small size assembles the same modules.
-        nn.Module.__init__(self)
-        self.config = config
-        self.rtc_processor = rtc_processor
-        if config.image_resolution[0] != config.image_resolution[1]:
-            raise ValueError(f"PaliGemma expects square images, got image_resolution={config.image_resolution}")
-        self.paligemma_with_expert = PaliGemmaWithExpertModel.__new__(PaliGemmaWithExpertModel)
-        init_sized_paligemma_with_expert(
-            self.paligemma_with_expert,
-            size,
-            vocab_size=len(load_tokenizer(config.resolved_tokenizer_name)),
-            precision=config.dtype,
-            image_size=config.image_resolution[0],
-            freeze_vision_encoder=config.freeze_vision_encoder,
-            train_expert_only=config.train_expert_only,
-        )
-        width = size.expert.width
-        self.action_in_proj = nn.Linear(config.max_action_dim, width)
-        self.action_out_proj = nn.Linear(width, config.max_action_dim)
-        self.state_proj = nn.Linear(config.max_state_dim, width)
-        self.action_time_mlp_in = nn.Linear(2 * width, width)
-        self.action_time_mlp_out = nn.Linear(width, width)
-        self.gradient_checkpointing_enabled = False
-        if config.compile_model:
-            torch.set_float32_matmul_precision("high")
-            self.sample_actions = torch.compile(self.sample_actions, mode=config.compile_mode)
-            self.forward = torch.compile(self.forward, mode=config.compile_mode)
+        init_small_pi_model(self, config, rtc_processor, PaliGemmaWithExpertModel, lambda width: {
+            "state_proj": nn.Linear(config.max_state_dim, width),
+            "action_time_mlp_in": nn.Linear(2 * width, width),
+            "action_time_mlp_out": nn.Linear(width, width),
+        })
 
     def tag_denoise(self, prefix: PaliGemmaPrefix, x_t: Tensor, timestep: Tensor) -> Tensor:
         # pi0's denoise_step clones the prefix KV cache itself, so the cache serves every step.
@@ -68,17 +42,7 @@ class TAGPI0Policy(TAGPolicyMixin, PI0Policy):
     config_class = TAGPI0Config
     name = "tag_pi0"
     tag_lerobot_extra = "pi"
+    _tag_fix_state_dict = fix_openpi_state_dict
 
     def _tag_build_model(self, config: TAGPI0Config) -> TAGPI0Pytorch:
         return TAGPI0Pytorch(config, rtc_processor=self.rtc_processor)
-
-    def _tag_prefix_inputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        return {
-            "tokens": batch[OBS_LANGUAGE_TOKENS],
-            "masks": batch[OBS_LANGUAGE_ATTENTION_MASK],
-            "state": self.prepare_state(batch),
-        }
-
-    def _tag_fix_state_dict(self, state_dict: dict[str, Tensor]) -> dict[str, Tensor]:
-        state_dict = self._fix_pytorch_state_dict_keys(state_dict, self.config)
-        return {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}

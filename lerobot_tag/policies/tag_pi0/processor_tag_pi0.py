@@ -13,17 +13,13 @@ import torch
 
 from lerobot.policies.pi0.processor_pi0 import Pi0NewLineProcessor
 from lerobot.processor import (
-    AbsoluteActionsProcessorStep,
     PolicyAction,
     PolicyProcessorPipeline,
-    ProcessorStep,
-    RelativeActionsProcessorStep,
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
 
-from ...counterfactual import CounterfactualSwapProcessorStep
-from ..common.tokenizer import TAGTokenizerProcessorStep
+from ..common.processor import relative_action_steps, swap_step, tokenizer_step
 from .configuration_tag_pi0 import TAGPI0Config
 
 
@@ -37,33 +33,17 @@ def make_tag_pi0_pre_post_processors(
 ]:
     """pi0's pipelines with the swap step; ``frames_root`` names the dataset whose counterfactual frame
     store the swap reads (default: the one ``make_policy`` built the policy for)."""
-    relative_step = RelativeActionsProcessorStep(
-        enabled=config.use_relative_actions,
-        exclude_joints=getattr(config, "relative_exclude_joints", []),
-        action_names=getattr(config, "action_feature_names", None),
-    )
     steps = make_default_policy_processor_steps(config, dataset_stats)
-    guided = config.guided_camera_keys if config.image_features else []
-    input_steps: list[ProcessorStep] = [
+    relative, absolute = relative_action_steps(config)
+    input_steps = [
         steps.rename_observations,
         steps.add_batch_dim,
-        CounterfactualSwapProcessorStep(
-            prob=config.counterfactual_prob, guided_cameras=guided, frames_root=frames_root
-        ),
+        swap_step(config, frames_root),
         Pi0NewLineProcessor(),
-        TAGTokenizerProcessorStep(
-            tokenizer_name=config.resolved_tokenizer_name,
-            max_length=config.tokenizer_max_length,
-            padding_side="right",
-            padding="max_length",
-        ),
+        tokenizer_step(config, padding="max_length"),
         steps.to_device,
-        relative_step,
+        relative,
         steps.normalize,
     ]
-    output_steps: list[ProcessorStep] = [
-        steps.unnormalize,
-        AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative_step),
-        steps.to_cpu,
-    ]
+    output_steps = [steps.unnormalize, absolute, steps.to_cpu]
     return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)

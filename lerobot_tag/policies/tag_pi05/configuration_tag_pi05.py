@@ -15,9 +15,8 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi05.configuration_pi05 import PI05Config
 
 from ...guidance.config import TAGConfigMixin
-from ..common.paligemma import MODEL_SIZES, ModelSize, apply_paligemma_size
+from ..common.paligemma import MODEL_SIZES, PaliGemmaSizes, apply_paligemma_size
 from ..common.tokenizer import TINY_PI05_TOKENIZER_NAME
-from ..tag_pi0.configuration_tag_pi0 import PALIGEMMA_TOKENIZER
 
 PI05_DEFAULT_TOKENIZER_MAX_LENGTH = 200
 # "task : <instruction> , state : <one bin per state dim> ; action :" for short instructions.
@@ -26,22 +25,12 @@ TINY_PI05_TOKENIZER_MAX_LENGTH = 32
 
 @PreTrainedConfig.register_subclass("tag_pi05")
 @dataclass
-class TAGPI05Config(TAGConfigMixin, PI05Config):
+class TAGPI05Config(PaliGemmaSizes, TAGConfigMixin, PI05Config):
     tag_model_sizes: ClassVar[tuple[str, ...]] = tuple(MODEL_SIZES)
     tag_base_config: ClassVar[type] = PI05Config
     tag_base_type: ClassVar[str] = "pi05"
+    tag_tiny_tokenizer: ClassVar[str] = TINY_PI05_TOKENIZER_NAME
 
     def __post_init__(self):
         super().__post_init__()
         apply_paligemma_size(self, PI05_DEFAULT_TOKENIZER_MAX_LENGTH, TINY_PI05_TOKENIZER_MAX_LENGTH)
-
-    @property
-    def size(self) -> ModelSize | None:
-        """The small-model shapes, or None for LeRobot's full pi05."""
-        return MODEL_SIZES.get(self.model_size)
-
-    @property
-    def resolved_tokenizer_name(self) -> str:
-        if self.tokenizer_name:
-            return self.tokenizer_name
-        return PALIGEMMA_TOKENIZER if self.size is None else TINY_PI05_TOKENIZER_NAME

@@ -21,7 +21,6 @@ from torch import Tensor
 from lerobot.policies.common.vla_utils import make_att_2d_masks
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching, pad_tensor
-from lerobot.utils.constants import OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
 
 from ...guidance import GuidedSamplerMixin, TAGPolicyMixin
 from .configuration_tag_smolvla import TAGSmolVLAConfig
@@ -147,13 +146,6 @@ class TAGSmolVLAPolicy(TAGPolicyMixin, SmolVLAPolicy):
 
     def _tag_preprocess_images(self, batch: dict[str, Tensor]) -> tuple[list[Tensor], list[Tensor]]:
         return self.prepare_images(batch)
-
-    def _tag_prefix_inputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        return {
-            "tokens": batch[OBS_LANGUAGE_TOKENS],
-            "masks": batch[OBS_LANGUAGE_ATTENTION_MASK],
-            "state": self.prepare_state(batch),
-        }
 
     def _tag_finish_actions(self, actions: Tensor) -> Tensor:
         """What ``SmolVLAPolicy._get_action_chunk`` does after sampling."""

@@ -15,13 +15,11 @@ from lerobot.processor import (
     NewLineTaskProcessorStep,
     PolicyAction,
     PolicyProcessorPipeline,
-    ProcessorStep,
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
 
-from ...counterfactual import CounterfactualSwapProcessorStep
-from ..common.tokenizer import TAGTokenizerProcessorStep
+from ..common.processor import swap_step, tokenizer_step
 from .configuration_tag_smolvla import TAGSmolVLAConfig
 
 
@@ -36,25 +34,14 @@ def make_tag_smolvla_pre_post_processors(
     """SmolVLA's pipelines with the swap step; ``frames_root`` names the dataset whose counterfactual
     frame store the swap reads (default: the one ``make_policy`` built the policy for)."""
     steps = make_default_policy_processor_steps(config, dataset_stats)
-    guided = config.guided_camera_keys if config.image_features else []
-    input_steps: list[ProcessorStep] = [
+    input_steps = [
         steps.rename_observations,
         steps.add_batch_dim,
-        CounterfactualSwapProcessorStep(
-            prob=config.counterfactual_prob, guided_cameras=guided, frames_root=frames_root
-        ),
+        swap_step(config, frames_root),
         NewLineTaskProcessorStep(),
-        TAGTokenizerProcessorStep(
-            tokenizer_name=config.resolved_tokenizer_name,
-            padding=config.pad_language_to,
-            padding_side="right",
-            max_length=config.tokenizer_max_length,
-        ),
+        tokenizer_step(config, padding=config.pad_language_to),
         steps.to_device,
         steps.normalize,
     ]
-    output_steps: list[ProcessorStep] = [
-        steps.unnormalize,
-        steps.to_cpu,
-    ]
+    output_steps = [steps.unnormalize, steps.to_cpu]
     return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)
