@@ -89,11 +89,21 @@ def timed(fn, device: str, repeats: int) -> list[float]:
 def machine() -> dict:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=Path(__file__).parent).stdout.strip()
+    import lerobot
+    import transformers
+
+    cpu = platform.processor() or platform.machine()
+    if Path("/proc/cpuinfo").is_file():
+        names = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                 if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
     info = {
         "load_avg_1min": os.getloadavg()[0],
         "torch_threads": torch.get_num_threads(),
-        "cpu": platform.processor() or platform.machine(),
+        "cpu": cpu,
         "torch": torch.__version__,
+        "lerobot": lerobot.__version__,
+        "transformers": transformers.__version__,
         "lerobot_tag": lerobot_tag.__version__,
         "commit": commit or None,
     }
