@@ -36,6 +36,21 @@ def resolve_weights_file(pretrained_name_or_path: str | Path, hub_kwargs: dict) 
         ) from e
 
 
+def read_weights(path: str) -> dict:
+    """The tensors of a ``model.safetensors``; an empty or truncated file is an error naming it."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    try:
+        return load_file(path)
+    except (SafetensorError, OSError) as e:
+        size = Path(path).stat().st_size if Path(path).exists() else None
+        raise ValueError(
+            f"{path} is not a readable safetensors file ({size} bytes; {e}): it is empty or truncated, e.g. by an "
+            "interrupted save or download. Save the checkpoint again, or delete it and download it again."
+        ) from e
+
+
 def untied_missing_keys(module: nn.Module, missing: list[str], loaded) -> list[str]:
     """Missing keys that matter: not tied aliases of loaded tensors (safetensors stores shared tensors
     once) and not language-model heads, which these policies never use (openpi conversions drop them)."""

@@ -25,7 +25,8 @@ from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LAN
 from lerobot.utils.import_utils import require_package
 
 from ..counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, training_context
-from .loading import load_strict, resolve_weights_file
+from .inputs import check_finite, image_keys
+from .loading import load_strict, read_weights, resolve_weights_file
 from .uncond import UncondImageSource
 
 
@@ -90,6 +91,7 @@ class TAGPolicyMixin:
 
     def forward(self, batch: dict[str, Tensor], *args, **kwargs):
         """The base policy's training loss; refuses batches that skipped the counterfactual swap."""
+        self._tag_check_inputs(batch)
         if self.training and self.config.counterfactual_prob > 0 and SWAPPED_KEY not in batch:
             base = self.config.tag_base_type
             raise ValueError(
@@ -114,8 +116,13 @@ class TAGPolicyMixin:
         """``||v_c - v_u||`` per Euler step and sample, (num_steps, B), of the last guided chunk."""
         return self.model.last_guidance_residual_norms
 
+    def _tag_check_inputs(self, batch: dict[str, Tensor]) -> None:
+        """Cameras and counterfactual streams must be finite (see :mod:`.inputs`)."""
+        check_finite(batch, image_keys(batch, self.config.image_features))
+
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        self._tag_check_inputs(batch)
         if self.config.guidance_scale == 1.0:
             # v_u + 1 (v_c - v_u) = v_c: the plain policy, the uncond branch is not computed.
             self.model.last_guidance_residual_norms = None
@@ -208,10 +215,9 @@ class TAGPolicyMixin:
                 )
             config = config_class.from_base_config(config)
         weights = resolve_weights_file(pretrained_name_or_path, hub_kwargs)
+        state_dict = read_weights(weights)
         policy = cls(config, **kwargs)
-        from safetensors.torch import load_file
-
-        state_dict = policy._tag_fix_state_dict(load_file(weights))
+        state_dict = policy._tag_fix_state_dict(state_dict)
         load_strict(policy, state_dict, str(pretrained_name_or_path), config.model_size, strict=strict)
         policy.to(config.device)
         policy.eval()

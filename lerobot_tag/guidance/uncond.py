@@ -54,13 +54,19 @@ class UncondImageSource:
                 f"The built-in tag_clutter envs provide it when asked (see docs/envs.md); datasets get it from "
                 f"lerobot-tag-record or lerobot-tag-synthesize. Or use --policy.uncond_mode=black."
             )
-        value = batch[key]
-        if value.ndim != 4 or value.shape[0] != batch[camera].shape[0] or value.shape[2:] != batch[camera].shape[2:]:
+        value, image = batch[key], batch[camera]
+        # A mask may be one channel (it is read through amax over channels); an image must match the camera's.
+        channels = (1, image.shape[1]) if stream is naming.Stream.TARGET_MASK else (image.shape[1],)
+        if value.ndim != 4 or value.shape[0] != image.shape[0] or value.shape[2:] != image.shape[2:]:
             raise ValueError(
-                f"{key} has shape {tuple(value.shape)}; expected (B, C, H, W) matching {camera} "
-                f"{tuple(batch[camera].shape)}."
+                f"{key} has shape {tuple(value.shape)}; expected (B, C, H, W) matching {camera} {tuple(image.shape)}."
             )
-        return value.to(batch[camera].dtype)
+        if value.shape[1] not in channels:
+            raise ValueError(
+                f"{key} has {value.shape[1]} channels; {camera} has {image.shape[1]}, and the stream must have "
+                f"{' or '.join(map(str, channels))} (store it as an RGB image, like the camera)."
+            )
+        return value.to(image.dtype)
 
     def _background(self, batch: dict[str, Tensor], camera: str) -> Tensor:
         key = naming.background_key(camera)

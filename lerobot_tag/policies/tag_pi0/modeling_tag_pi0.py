@@ -6,8 +6,6 @@ the PaliGemma prefix (shared with pi05), and pi0's denoise step, whose expert al
 token. Training is pi0's own loss: the counterfactual swap is a processor step.
 """
 
-from __future__ import annotations
-
 from torch import Tensor, nn
 
 from lerobot.policies.pi0.modeling_pi0 import PaliGemmaWithExpertModel, PI0Policy, PI0Pytorch
@@ -43,6 +41,10 @@ class TAGPI0Policy(TAGPolicyMixin, PI0Policy):
     name = "tag_pi0"
     tag_lerobot_extra = "pi"
     _tag_fix_state_dict = fix_openpi_state_dict
+
+    def __init__(self, config: TAGPI0Config, **kwargs):
+        # The annotation is a class, not a string: LeRobot's tests match it against the config type.
+        super().__init__(config, **kwargs)
 
     def _tag_build_model(self, config: TAGPI0Config) -> TAGPI0Pytorch:
         return TAGPI0Pytorch(config, rtc_processor=self.rtc_processor)

@@ -6,8 +6,6 @@ branches share them), and pi05's denoise step takes no state: its expert reads t
 adaRMS. The KV cache is cloned per step by pi05's own ``denoise_step``.
 """
 
-from __future__ import annotations
-
 from torch import Tensor, nn
 
 from lerobot.policies.pi05.modeling_pi05 import PaliGemmaWithExpertModel, PI05Policy, PI05Pytorch
@@ -42,6 +40,10 @@ class TAGPI05Policy(TAGPolicyMixin, PI05Policy):
     tag_lerobot_extra = "pi"
     _tag_fix_state_dict = fix_openpi_state_dict
     tag_state_input = False  # pi05's processor wrote the state into the prompt tokens
+
+    def __init__(self, config: TAGPI05Config, **kwargs):
+        # The annotation is a class, not a string: LeRobot's tests match it against the config type.
+        super().__init__(config, **kwargs)
 
     def _tag_build_model(self, config: TAGPI05Config) -> TAGPI05Pytorch:
         return TAGPI05Pytorch(config, rtc_processor=self.rtc_processor)

@@ -11,8 +11,6 @@ SmolVLA's ``select_action`` calls ``_get_action_chunk`` directly, so guidance is
 ``predict_action_chunk`` stays SmolVLA's own (``_prepare_batch``, the queues, then ``_get_action_chunk``).
 """
 
-from __future__ import annotations
-
 import math
 
 import torch
@@ -141,6 +139,10 @@ class TAGSmolVLAPolicy(TAGPolicyMixin, SmolVLAPolicy):
     tag_lerobot_extra = "smolvla"
 
     # --- the TAG adapter ----------------------------------------------------------------------
+    def __init__(self, config: TAGSmolVLAConfig, **kwargs):
+        # The annotation is a class, not a string: LeRobot's tests match it against the config type.
+        super().__init__(config, **kwargs)
+
     def _tag_build_model(self, config: TAGSmolVLAConfig) -> TAGVLAFlowMatching:
         return TAGVLAFlowMatching(config, rtc_processor=self.rtc_processor)
 
@@ -161,6 +163,7 @@ class TAGSmolVLAPolicy(TAGPolicyMixin, SmolVLAPolicy):
         return SmolVLAPolicy.predict_action_chunk(self, batch, noise, **kwargs)
 
     def _get_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None, **kwargs) -> Tensor:
+        self._tag_check_inputs(batch)
         if self.config.guidance_scale == 1.0:
             # v_u + 1 (v_c - v_u) = v_c: the plain policy, the uncond branch is not computed.
             self.model.last_guidance_residual_norms = None
