@@ -7,9 +7,10 @@
     python benchmarks/guidance_overhead.py --size full              # full size (random weights), bf16 on a GPU
 
 Prints a table and a JSON line per policy; a ratio is the median over rounds of the case's median
-against plain's median in the same round, with the range over rounds. "plain" is the TAG policy at w = 1, which is the LeRobot
-policy bit for bit (tests/policy/test_guidance.py). "background, cached" is the steady state within
-an episode (the background embedding is cached); "first call" includes embedding the background.
+against plain's median in the same round, with the range over rounds. "plain" is the TAG policy at
+w = 1, which is the LeRobot policy bit for bit (tests/policy/test_guidance.py). "background, cached"
+is the steady state within an episode (the background embedding is cached); "first call" includes
+embedding the background.
 Cases alternate in rounds (ABAB...), so drift on the machine hits every case alike; the JSON records
 the load average and torch's thread count, and a busy machine (load >= 0.5) is warned about, because
 load compresses the ratios. Goals: guided <= 1.3x plain on the CPU at the tiny size, <= 1.15x on a GPU.
@@ -67,7 +68,8 @@ def build(policy_type: str, size: str, device: str, camera_res: int, chunk_size:
 def observation(camera_res: int, seed: int) -> dict:
     g = torch.Generator().manual_seed(seed)
     obs = {k: torch.rand(1, 3, camera_res, camera_res, generator=g) for k in (FRONT, WRIST)}
-    obs[naming.background_key(FRONT)] = torch.rand(1, 3, camera_res, camera_res, generator=torch.Generator().manual_seed(99))
+    background = torch.Generator().manual_seed(99)  # one background for every observation of the "episode"
+    obs[naming.background_key(FRONT)] = torch.rand(1, 3, camera_res, camera_res, generator=background)
     obs["observation.state"] = torch.rand(1, 8, generator=g) * 2 - 1
     obs["task"] = ["go to the red block"]
     return obs
@@ -89,8 +91,9 @@ def timed(fn, device: str, repeats: int) -> list[float]:
 def machine() -> dict:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=Path(__file__).parent).stdout.strip()
-    import lerobot
     import transformers
+
+    import lerobot
 
     cpu = platform.processor() or platform.machine()
     if Path("/proc/cpuinfo").is_file():
@@ -179,7 +182,8 @@ def run_policy(policy_type: str, args, device: str) -> dict:
                          "ratio_min": min(ratios), "ratio_max": max(ratios), "n": len(s)}
         print(f"{name:<32}{statistics.median(s) * 1e3:>12.2f}{ratio:>8.2f}{min(ratios):>8.2f}-{max(ratios):.2f}")
     return {"benchmark": "guidance_overhead", "policy_type": policy_type, "model_size": size, "device": device,
-            "guidance_scale": w, "chunk_size": policy.config.chunk_size, "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
+            "guidance_scale": w, "chunk_size": policy.config.chunk_size,
+            "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
             "rounds": args.rounds, "results": results}
 
 

@@ -140,7 +140,8 @@ def main() -> None:
     print(f"\noverhead of tag_pi0 training: {100 * overhead:+.1f}% (goal: under 5%); with the stream as a "
           f"LeRobot feature: {features}")
     print(json.dumps({"benchmark": "train_overhead", "batch_size": args.batch_size, "steps_per_s": runs,
-                      "median_steps_per_s": med, "loading_ms_per_sample": load_ms, "overhead": overhead, "threads": torch.get_num_threads()}))
+                      "median_steps_per_s": med, "loading_ms_per_sample": load_ms, "overhead": overhead,
+                      "threads": torch.get_num_threads()}))
 
 
 if __name__ == "__main__":

@@ -6,10 +6,14 @@ Importing this package registers, in LeRobot's registries:
 - the ``tag_clutter`` env type and its gymnasium ids.
 """
 
-from . import naming  # noqa: F401
-from .policies import tag_pi0  # noqa: F401  (registers the policy and its processor steps)
-from .policies import tag_pi05  # noqa: F401
-from .policies import tag_smolvla  # noqa: F401
-from . import envs  # noqa: F401  (registers the tag_clutter env config and gym ids)
+from . import (
+    envs,  # noqa: F401  (registers the tag_clutter env config and gym ids)
+    naming,  # noqa: F401
+)
+from .policies import (
+    tag_pi0,  # noqa: F401  (registers the policy and its processor steps)
+    tag_pi05,  # noqa: F401
+    tag_smolvla,  # noqa: F401
+)
 
 __version__ = "0.1.0"

@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> None:
             run(
                 [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
                  f"--policy.guidance_scale={scale}", f"--policy.uncond_mode={args.uncond_mode}",
-                 "--env.type=tag_clutter", *env_opts, "--env.background=true", "--env.stream_cameras=[front]", f"--env.metrics_path={metrics}",
+                 "--env.type=tag_clutter", *env_opts, "--env.background=true", "--env.stream_cameras=[front]",
+                 f"--env.metrics_path={metrics}",
                  f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={args.eval_episodes}",
                  # one process: async envs spawn a renderer per env, far slower on a few cores
                  "--eval.use_async_envs=false",

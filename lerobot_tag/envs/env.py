@@ -20,6 +20,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+
 from lerobot.envs.utils import NEW_ROLLOUT_OPTION
 
 from .. import naming

@@ -18,10 +18,11 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm import tqdm
+
 from lerobot.configs import parser
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
-from tqdm import tqdm
 
 from .. import naming
 from ..counterfactual.frame_store import FrameStoreWriter

@@ -130,12 +130,14 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
         t0 = time.time()
         info, episodes = commands.evaluate(
             ckpt, eval_dir, setting.env_args(cfg.image_size) + cell.env_stream_args(), cell.policy_args(),
-            cfg.eval_episodes, cfg.eval_batch_size, cfg.eval_seed, out / "logs" / "eval" / run.name / f"{setting.name}_{cell.name}.log",
+            cfg.eval_episodes, cfg.eval_batch_size, cfg.eval_seed,
+            out / "logs" / "eval" / run.name / f"{setting.name}_{cell.name}.log",
         )
         commands.write_json_atomic(result_path(cfg, run, setting.name, cell.name), {
             "run": run.name, "counterfactual_prob": run.counterfactual_prob, "train_seed": run.seed,
             "train_steps": cfg.train.steps, "setting": asdict(setting),
-            "guidance_scale": cell.guidance_scale, "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
+            "guidance_scale": cell.guidance_scale,
+            "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
             "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
             "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
             "eval_s": round(time.time() - t0, 1), "machine": platform.machine(),

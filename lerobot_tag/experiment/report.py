@@ -139,7 +139,7 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
                 ax.text(0.5, 0.5, f"{setting}: one training seed, the curve above", ha="center",
                         transform=ax.transAxes)
                 continue
-            for i, (prob, mode, curve) in enumerate(curves):
+            for i, (_prob, mode, curve) in enumerate(curves):
                 for j, seed in enumerate(seeds):
                     points = [(s.scale, 100 * s.per_seed_success[seed]) for s in curve if seed in s.per_seed_success]
                     ax.plot(*zip(*points, strict=True), marker=".", color=colours[i % len(colours)],

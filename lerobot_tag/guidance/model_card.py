@@ -12,8 +12,8 @@ def add_tag_section(card: ModelCard, config: TAGConfigMixin) -> ModelCard:
     section = f"""
 ## Target-Agnostic Guidance (TAG)
 
-This is a `{config.type}` policy: LeRobot's {config.tag_base_type} with Target-Agnostic Guidance. At every Euler denoising
-step the action expert is evaluated on the real observation and on a target-agnostic one (guided
+This is a `{config.type}` policy: LeRobot's {config.tag_base_type} with Target-Agnostic Guidance. At every
+Euler denoising step the action expert is evaluated on the real observation and on a target-agnostic one (guided
 cameras replaced, the wrist camera kept), and the velocities are combined as
 `v = v_uncond + w * (v_cond - v_uncond)`. During training, guided cameras showed a target-erased
 frame with probability `counterfactual_prob`.

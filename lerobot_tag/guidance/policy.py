@@ -228,5 +228,7 @@ class TAGPolicyMixin:
         from .model_card import add_tag_section
 
         tags = [*(tags or []), "tag", self.config.tag_base_type]
-        card = super().generate_model_card(dataset_repo_id, model_type, license, tags, cfg=cfg, dataset_meta=dataset_meta)
+        card = super().generate_model_card(
+            dataset_repo_id, model_type, license, tags, cfg=cfg, dataset_meta=dataset_meta
+        )
         return add_tag_section(card, self.config)

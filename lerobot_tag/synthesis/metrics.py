@@ -11,7 +11,10 @@ def _ssim_map(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = a.astype(np.float64)
     b = b.astype(np.float64)
     c1, c2 = (0.01 * 255) ** 2, (0.03 * 255) ** 2
-    blur = lambda x: cv2.GaussianBlur(x, (11, 11), 1.5)
+
+    def blur(x):
+        return cv2.GaussianBlur(x, (11, 11), 1.5)
+
     mu_a, mu_b = blur(a), blur(b)
     saa = blur(a * a) - mu_a**2
     sbb = blur(b * b) - mu_b**2

@@ -24,9 +24,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
-from tqdm import tqdm
 
 from lerobot_tag import naming
 from lerobot_tag.counterfactual import frame_store

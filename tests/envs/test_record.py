@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming

@@ -84,7 +84,8 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
             "swap: -20.0 points (the CIs are apart)); at its most successful guided cell (w = 1.25, background) "
             "10.0% [5, 19] (guidance: +0.0 points (the CIs overlap)). Paper: TAG reduces them.") in text
     # a seed evaluated on only part of a setting's cells stays out of every d6 number, and is named
-    assert "Left out until their seed has every cell of the setting (1 of the saved cells): prob0.1_seed3 on d6." in text
+    assert ("Left out until their seed has every cell of the setting (1 of the saved cells): prob0.1_seed3 on d6."
+            in text)
     # per-setting row: baseline, tag w=1, tag w=1.25 background (erase is not the suite mode)
     assert "| `d6` | 25.0 [17, 35] / 0 | 30.0 [21, 41] / 0 | 40.0 [30, 51] / 0 | — |" in text
     assert ("Baseline sweep, settings by the baseline's wrong-object rate at w = 1 (2 seed(s), 80 episodes "

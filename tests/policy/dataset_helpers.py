@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
@@ -45,7 +46,8 @@ def write_dataset(root: Path, *, with_erased: bool = True, episodes: int = 2, fr
                 frame[erased] = rng.integers(0, 256, (RES, RES, 3), dtype=np.uint8)
             episode.append(frame)
         if writer is not None:
-            writer.write_episode(ds.meta.total_episodes, ds.meta.total_frames, {erased: [f.pop(erased) for f in episode]},
+            writer.write_episode(ds.meta.total_episodes, ds.meta.total_frames,
+                                 {erased: [f.pop(erased) for f in episode]},
                                  states=[f["observation.state"] for f in episode])
         for frame in episode:
             ds.add_frame(frame)

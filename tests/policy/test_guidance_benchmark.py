@@ -13,7 +13,8 @@ SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "guidance_overhead
 def test_the_benchmark_reports_every_case_for_every_policy_type():
     args = [sys.executable, str(SCRIPT), "--policy", "all", "--repeats", "2", "--rounds", "2", "--warmup", "0",
             "--chunk-size", "4"]
-    result = subprocess.run(args, capture_output=True, text=True, timeout=600, env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
+    result = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
     assert result.returncode == 0, result.stderr[-3000:]
     rows = [json.loads(line) for line in result.stdout.splitlines() if line.startswith("{")]
     assert [r["policy_type"] for r in rows] == ["tag_pi0", "tag_pi05", "tag_smolvla"]

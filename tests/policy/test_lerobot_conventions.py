@@ -12,6 +12,7 @@ import inspect
 
 import pytest
 import torch
+
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.policies.factory import get_policy_class, make_policy_config
 

@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming

@@ -4,9 +4,10 @@ import shutil
 
 import pytest
 import torch
+
+from lerobot.lerobot_types import TransitionKey
 from lerobot.processor import ProcessorStepRegistry
 from lerobot.processor.converters import batch_to_transition
-from lerobot.lerobot_types import TransitionKey
 
 from lerobot_tag import naming
 from lerobot_tag.counterfactual import (
@@ -86,7 +87,8 @@ def _store_batch(tmp_path, n=400, episodes=4):
     writer = FrameStoreWriter(tmp_path, {naming.erased_key(FRONT): (64, 64, 3)})
     for ep in range(episodes):
         rows = range(ep * per, (ep + 1) * per)
-        writer.write_episode(ep, ep * per, {naming.erased_key(FRONT): [erased[i].permute(1, 2, 0).numpy() for i in rows]},
+        frames = [erased[i].permute(1, 2, 0).numpy() for i in rows]
+        writer.write_episode(ep, ep * per, {naming.erased_key(FRONT): frames},
                              states=[batch["observation.state"][i].numpy() for i in rows])
     order = torch.randperm(n, generator=torch.Generator().manual_seed(1))
     batch = {k: (v[order] if torch.is_tensor(v) else v) for k, v in batch.items()}

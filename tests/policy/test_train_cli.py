@@ -1,5 +1,6 @@
 """LeRobot's own ``lerobot-train`` with ``--policy.type=tag_pi0`` on a dataset written here."""
 
+import importlib
 import json
 import os
 import subprocess
@@ -8,11 +9,10 @@ from pathlib import Path
 
 import pytest
 import torch
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot.processor import PolicyProcessorPipeline
-
-import importlib
 
 from lerobot_tag.counterfactual import CounterfactualSwapProcessorStep
 from lerobot_tag.policies.common.convert import ConvertConfig
@@ -24,8 +24,11 @@ from .helpers import CHUNK, make_config, make_policy, raw_observation, write_bas
 LEROBOT_TRAIN = str(Path(sys.executable).with_name("lerobot-train"))
 
 
+TINY_PI0 = ("--policy.type=tag_pi0", "--policy.model_size=tiny")
+
+
 def run_train(dataset_root: Path, output_dir: Path, *extra: str,
-              policy: tuple[str, ...] = ("--policy.type=tag_pi0", "--policy.model_size=tiny")) -> subprocess.CompletedProcess:
+              policy: tuple[str, ...] = TINY_PI0) -> subprocess.CompletedProcess:
     args = [
         LEROBOT_TRAIN,
         "--dataset.repo_id=local/tag_test",

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
+
 from lerobot.policies.factory import get_policy_class
 
 from .dataset_helpers import write_dataset

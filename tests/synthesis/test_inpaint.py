@@ -12,7 +12,10 @@ def test_opencv_backends_change_only_masked_pixels(name):
     assert out.shape == frames.shape and out.dtype == np.uint8
     assert (out[~masks] == frames[~masks]).all()
     # filling from the surroundings brings the target region closer to the true background
-    err = lambda x: np.abs(x[masks].astype(int) - erased[masks].astype(int)).mean()
+
+    def err(x):
+        return np.abs(x[masks].astype(int) - erased[masks].astype(int)).mean()
+
     assert err(out) < err(frames)
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming

@@ -10,16 +10,15 @@ adapter pi0 and pi05 have in common: SigLIP embeddings and one prefix forward in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
 from torch import Tensor, nn
 
-from lerobot.policies.pi0.configuration_pi0 import DEFAULT_IMAGE_SIZE
 from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
+from lerobot.policies.pi0.configuration_pi0 import DEFAULT_IMAGE_SIZE
 from lerobot.policies.pi0.modeling_pi0 import (
     CONFIG_MAPPING,
     GemmaConfig,

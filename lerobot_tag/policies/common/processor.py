@@ -18,7 +18,9 @@ def swap_step(config, frames_root: str | None = None) -> CounterfactualSwapProce
     """The training-time swap of the config's guided cameras; ``frames_root`` names the dataset whose
     frame store it reads (default: the one ``make_policy`` built the policy for)."""
     guided = config.guided_camera_keys if config.image_features else []
-    return CounterfactualSwapProcessorStep(prob=config.counterfactual_prob, guided_cameras=guided, frames_root=frames_root)
+    return CounterfactualSwapProcessorStep(
+        prob=config.counterfactual_prob, guided_cameras=guided, frames_root=frames_root
+    )
 
 
 def tokenizer_step(config, **kwargs) -> TAGTokenizerProcessorStep:

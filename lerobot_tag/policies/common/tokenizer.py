@@ -10,7 +10,7 @@ exactly its size, so a vocabulary never changes once a checkpoint uses it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 from lerobot.processor import ProcessorStepRegistry, TokenizerProcessorStep
 
@@ -46,7 +46,7 @@ def register_word_tokenizer(name: str, words: tuple[str, ...], special_tokens: t
     WORD_TOKENIZERS[name] = (words, special_tokens)
 
 
-@lru_cache(maxsize=None)
+@cache
 def build_word_tokenizer(name: str):
     """A ``PreTrainedTokenizerFast``: lowercase, split on whitespace and punctuation, one id per word;
     special tokens (e.g. SmolVLM's image markers) get ids after the words and are never split."""

@@ -78,7 +78,8 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
         else:
             raise ValueError(
                 f"model_size={self.model_size} builds its own small VLM, but "
-                f"vlm_model_name={self.vlm_model_name!r} names another one; leave --policy.vlm_model_name unset, or use --policy.model_size=full."
+                f"vlm_model_name={self.vlm_model_name!r} names another one; leave --policy.vlm_model_name unset, "
+                "or use --policy.model_size=full."
             )
         if self.load_vlm_weights:
             raise ValueError(
