@@ -37,17 +37,21 @@ def convert_checkpoint(cfg: ConvertConfig, policy_cls, make_processors: Callable
     return out
 
 
-def make_cli(convert: Callable[[ConvertConfig], Path], policy_type: str) -> Callable[[], None]:
-    """The ``main`` of ``python -m lerobot_tag.policies.<policy_type>.convert``."""
+def convert_commands(policy_cls, make_processors: Callable) -> tuple[Callable[..., Path], Callable[[], None]]:
+    """``(convert, main)`` of a TAG type's ``convert`` module: ``convert(cfg, config=None)`` and the
+    ``python -m lerobot_tag.policies.<type>.convert`` command line."""
+
+    def convert(cfg: ConvertConfig, config=None) -> Path:
+        return convert_checkpoint(cfg, policy_cls, make_processors, config=config)
 
     @parser.wrap()
     def convert_cli(cfg: ConvertConfig) -> None:
         out = convert(cfg)
-        print(f"{policy_type} checkpoint with {policy_type} processors at {out}; "
+        print(f"{policy_cls.name} checkpoint with {policy_cls.name} processors at {out}; "
               f"train with lerobot-train --policy.path={out}")
 
     def main() -> None:
         logging.basicConfig(level=logging.INFO)
         convert_cli()
 
-    return main
+    return convert, main

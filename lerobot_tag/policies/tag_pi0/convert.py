@@ -7,22 +7,15 @@
 Why: see :mod:`lerobot_tag.policies.common.convert`.
 """
 
-from pathlib import Path
-
-from ..common.convert import ConvertConfig, convert_checkpoint, make_cli
-from .configuration_tag_pi0 import TAGPI0Config
+from ..common.convert import ConvertConfig, convert_commands
 from .modeling_tag_pi0 import TAGPI0Policy
 from .processor_tag_pi0 import make_tag_pi0_pre_post_processors
 
 __all__ = ["ConvertConfig", "convert", "main"]
 
-
-def convert(cfg: ConvertConfig, config: TAGPI0Config | None = None) -> Path:
-    """``config`` replaces the checkpoint's (e.g. a small model size, which a pi0 config cannot name)."""
-    return convert_checkpoint(cfg, TAGPI0Policy, make_tag_pi0_pre_post_processors, config=config)
-
-
-main = make_cli(convert, "tag_pi0")
+# convert(cfg, config=None): ``config`` replaces the checkpoint's (e.g. a small model size, which a
+# pi0 config cannot name).
+convert, main = convert_commands(TAGPI0Policy, make_tag_pi0_pre_post_processors)
 
 if __name__ == "__main__":
     main()

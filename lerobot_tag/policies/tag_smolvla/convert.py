@@ -7,22 +7,15 @@
 Why: see :mod:`lerobot_tag.policies.common.convert`.
 """
 
-from pathlib import Path
-
-from ..common.convert import ConvertConfig, convert_checkpoint, make_cli
-from .configuration_tag_smolvla import TAGSmolVLAConfig
+from ..common.convert import ConvertConfig, convert_commands
 from .modeling_tag_smolvla import TAGSmolVLAPolicy
 from .processor_tag_smolvla import make_tag_smolvla_pre_post_processors
 
 __all__ = ["ConvertConfig", "convert", "main"]
 
-
-def convert(cfg: ConvertConfig, config: TAGSmolVLAConfig | None = None) -> Path:
-    """``config`` replaces the checkpoint's (e.g. a small model size, which a smolvla config cannot name)."""
-    return convert_checkpoint(cfg, TAGSmolVLAPolicy, make_tag_smolvla_pre_post_processors, config=config)
-
-
-main = make_cli(convert, "tag_smolvla")
+# convert(cfg, config=None): ``config`` replaces the checkpoint's (e.g. a small model size, which a
+# smolvla config cannot name).
+convert, main = convert_commands(TAGSmolVLAPolicy, make_tag_smolvla_pre_post_processors)
 
 if __name__ == "__main__":
     main()
