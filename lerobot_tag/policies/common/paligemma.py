@@ -26,7 +26,6 @@ from lerobot.policies.pi0.modeling_pi0 import (
     PiGemmaForCausalLM,
 )
 
-from ...guidance.config import FULL
 from .tokenizer import load_tokenizer
 
 PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
@@ -82,7 +81,6 @@ MODEL_SIZES: dict[str, ModelSize] = {
     ),
 }
 
-KNOWN_MODEL_SIZES = (FULL, *MODEL_SIZES)
 
 
 def apply_paligemma_size(config, default_tokenizer_max_length: int, tokenizer_max_length: int | None = None) -> None:

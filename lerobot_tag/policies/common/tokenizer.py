@@ -64,15 +64,6 @@ def build_word_tokenizer(name: str):
     return PreTrainedTokenizerFast(tokenizer_object=tok, pad_token=PAD, unk_token=UNK, **extra)
 
 
-def build_tiny_tokenizer():
-    """tag_pi0's tiny tokenizer."""
-    return build_word_tokenizer(TINY_TOKENIZER_NAME)
-
-
-def tiny_vocab_size() -> int:
-    return len(build_tiny_tokenizer())
-
-
 def load_tokenizer(name: str):
     """The tokenizer for ``name``: a built-in word tokenizer, or anything ``AutoTokenizer`` loads."""
     if name in WORD_TOKENIZERS:
