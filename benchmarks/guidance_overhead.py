@@ -10,7 +10,7 @@ Prints a table and a JSON line per policy; a ratio is the median over rounds of 
 against plain's median in the same round, with the range over rounds. "plain" is the TAG policy at
 w = 1, which is the LeRobot policy bit for bit (tests/policy/test_guidance.py). "background, cached"
 is the steady state within an episode (the background embedding is cached); "first call" includes
-embedding the background.
+embedding the background; "first half" guides only the steps with t in (0.5, 1] (guidance_interval).
 Cases alternate in rounds (ABAB...), so drift on the machine hits every case alike; the JSON records
 the load average and torch's thread count, and a busy machine (load >= 0.5) is warned about, because
 load compresses the ratios. Goals: guided <= 1.3x plain on the CPU at the tiny size, <= 1.15x on a GPU.
@@ -133,10 +133,11 @@ def run_policy(policy_type: str, args, device: str) -> dict:
     def batch():
         return batches[next(calls) % len(batches)]
 
-    def tag(mode: str, scale: float = w, reset: bool = False):
+    def tag(mode: str, scale: float = w, reset: bool = False, interval: list[float] | None = None):
         def run():
             policy.config.uncond_mode = mode
             policy.config.guidance_scale = scale
+            policy.config.guidance_interval = interval
             if reset:
                 policy.reset()
             policy.predict_action_chunk(batch(), noise=noise)
@@ -145,6 +146,7 @@ def run_policy(policy_type: str, args, device: str) -> dict:
 
     def naive():
         policy.config.guidance_scale = w
+        policy.config.guidance_interval = None
         b = batch()
         uncond = dict(b)
         uncond[FRONT] = b[naming.background_key(FRONT)]
@@ -156,6 +158,7 @@ def run_policy(policy_type: str, args, device: str) -> dict:
         "TAG black, cached": tag("black"),
         "TAG background, first call": tag("background", reset=True),
         "TAG erase (per-frame embed)": tag("erase"),
+        "TAG background, first half": tag("background", interval=[0.5, 1.0]),
         "naive two-pass TAG": naive,
     }
     samples: dict[str, list[float]] = {name: [] for name in cases}

@@ -51,6 +51,10 @@ class TAGConfigMixin:
 
     # Guidance scale w in v = v_uncond + w (v_cond - v_uncond). At w == 1 the uncond branch is skipped.
     guidance_scale: float = 1.25
+    # [t_lo, t_hi] in flow time (integrated from t = 1 to 0): guide the Euler steps whose start time t has
+    # t_lo < t <= t_hi, plain cond velocity elsewhere (the uncond branch is not computed there). The same
+    # steps as diffusers' guiders with start = 1 - t_hi, stop = 1 - t_lo. None: every step (the paper).
+    guidance_interval: list[float] | None = None
     # One of UncondMode's values.
     uncond_mode: str = UncondMode.BACKGROUND.value
     # Training-time probability that a sample's guided cameras show their target-erased frames.
@@ -85,6 +89,15 @@ class TAGConfigMixin:
         if w < 0:
             raise ValueError(f"guidance_scale={w} is negative; use w >= 0 (1 = the plain policy, the paper uses 1.25).")
         check_uncond_mode(self.uncond_mode)
+        interval = self.guidance_interval
+        if interval is not None and (
+            len(interval) != 2 or not all(isinstance(t, (int, float)) and 0.0 <= t <= 1.0 for t in interval)
+            or interval[0] > interval[1]
+        ):
+            raise ValueError(
+                f"guidance_interval={interval!r} must be [t_lo, t_hi] with 0 <= t_lo <= t_hi <= 1 (flow time, "
+                "1 = noise), e.g. --policy.guidance_interval=[0.5,1.0] to guide the first half of the steps."
+            )
         if not 0.0 <= self.counterfactual_prob <= 1.0:
             raise ValueError(
                 f"counterfactual_prob={self.counterfactual_prob} must be in [0, 1] (the paper uses 0.1)."
@@ -107,6 +120,20 @@ class TAGConfigMixin:
     @property
     def denoising_steps(self) -> int:
         return getattr(self, self.tag_steps_field)
+
+    def guided_steps(self, num_steps: int | None = None) -> list[bool]:
+        """Per Euler step, whether it is guided: its start time t = 1 - step / num_steps lies in the interval."""
+        num_steps = num_steps or self.denoising_steps
+        if self.guidance_interval is None:
+            return [True] * num_steps
+        lo, hi = self.guidance_interval
+        eps = 1e-9  # t is a multiple of 1 / num_steps; keep boundaries exact despite float rounding
+        return [lo + eps < (num_steps - step) / num_steps <= hi + eps for step in range(num_steps)]
+
+    @property
+    def guides(self) -> bool:
+        """Whether guidance changes anything: w != 1 and at least one step inside the interval."""
+        return self.guidance_scale != 1.0 and any(self.guided_steps())
 
     @property
     def uncond(self) -> UncondMode:

@@ -21,6 +21,7 @@ frame with probability `counterfactual_prob`.
 | setting | value |
 |---|---|
 | guidance_scale (w) | {config.guidance_scale} |
+| guidance_interval | {config.guidance_interval or "every step"} |
 | uncond_mode | {config.uncond_mode} |
 | counterfactual_prob | {config.counterfactual_prob} |
 | guided_cameras | {guided} |

@@ -113,7 +113,8 @@ class TAGPolicyMixin:
     # --- guided inference --------------------------------------------------------------------------
     @property
     def guidance_residual_norms(self) -> Tensor | None:
-        """``||v_c - v_u||`` per Euler step and sample, (num_steps, B), of the last guided chunk."""
+        """``||v_c - v_u||`` per Euler step and sample, (num_steps, B), of the last guided chunk (NaN at
+        steps outside the guidance interval, where the uncond branch is not computed)."""
         return self.model.last_guidance_residual_norms
 
     def _tag_check_inputs(self, batch: dict[str, Tensor]) -> None:
@@ -123,8 +124,9 @@ class TAGPolicyMixin:
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         self._tag_check_inputs(batch)
-        if self.config.guidance_scale == 1.0:
-            # v_u + 1 (v_c - v_u) = v_c: the plain policy, the uncond branch is not computed.
+        if not self.config.guides:
+            # w == 1: v_u + 1 (v_c - v_u) = v_c, or no step in the guidance interval: the plain policy,
+            # the uncond branch is not computed.
             self.model.last_guidance_residual_norms = None
             return super().predict_action_chunk(batch, **kwargs)
         return self._guided_action_chunk(batch, **kwargs)

@@ -5,10 +5,13 @@ half the same ones with the guided cameras replaced. One prefix forward fills on
 2B batch, and each Euler step is one expert call at 2B whose two halves are combined by the TAG
 rule. RTC wraps the guided velocity through LeRobot's own ``euler_integrate``.
 
+With a guidance interval only the steps inside it are guided; the others take the plain cond
+velocity from the cond half of the same prefix cache, so the uncond branch costs nothing there.
+
 The model module (``PI0Pytorch``, ``PI05Pytorch``, ``VLAFlowMatching`` subclasses) mixes in
 :class:`GuidedSamplerMixin` and provides the adapter: how images become embeddings, how the prefix
-KV cache is built from embeddings, and one denoise step on that cache (which also owns the cache
-reuse rule: pi0/pi05 clone it per step, smolvla crops it back).
+KV cache is built from embeddings, one denoise step on that cache (which also owns the cache reuse
+rule: pi0/pi05 clone it per step, smolvla crops it back), and the cond half of a prefix.
 """
 
 from __future__ import annotations
@@ -28,6 +31,21 @@ def doubled(x: Tensor) -> Tensor:
     return torch.cat([x, x], dim=0)
 
 
+def first_rows(x: Any, n: int) -> Any:
+    """The first ``n`` batch rows of a tensor, a dict of them, or a transformers ``DynamicCache``."""
+    if x is None:
+        return None
+    if torch.is_tensor(x):
+        return x[:n]
+    if isinstance(x, dict):
+        return {k: first_rows(v, n) for k, v in x.items()}
+    from transformers import DynamicCache
+
+    if isinstance(x, DynamicCache):
+        return DynamicCache(tuple((k[:n], v[:n], window) for k, v, window in x))
+    raise TypeError(f"cannot take batch rows of a {type(x).__name__}")
+
+
 class GuidedSamplerMixin:
     """``sample_actions_guided`` over an adapter; mixed into a LeRobot flow-matching model module."""
 
@@ -45,6 +63,10 @@ class GuidedSamplerMixin:
 
     def tag_denoise(self, prefix: Any, x_t: Tensor, timestep: Tensor) -> Tensor:
         """One velocity evaluation on the prefix of :meth:`tag_prefix_cache`; leaves the cache reusable."""
+        raise NotImplementedError
+
+    def tag_cond_prefix(self, prefix: Any, bsize: int) -> Any:
+        """The cond half (first ``bsize`` rows) of a 2B prefix, for the steps outside the guidance interval."""
         raise NotImplementedError
 
     def tag_num_steps(self) -> int:
@@ -78,9 +100,15 @@ class GuidedSamplerMixin:
         prefix = self.tag_prefix_cache(
             img_embs, [doubled(m) for m in img_masks], {k: doubled(v) for k, v in inputs.items()}
         )
+        guided_steps = self.config.guided_steps(num_steps)
+        cond_prefix = None if all(guided_steps) else self.tag_cond_prefix(prefix, bsize)
         norms: list[Tensor] = []
 
         def guided_velocity(x_t: Tensor, timestep: Tensor) -> Tensor:
+            # euler_integrate (and RTC inside it) evaluates the velocity once per step, in order.
+            if not guided_steps[len(norms)]:
+                norms.append(torch.full((bsize,), float("nan"), device=x_t.device))  # not guided: no residual
+                return self.tag_denoise(cond_prefix, x_t, timestep)
             v = self.tag_denoise(prefix, doubled(x_t), doubled(timestep))
             v_cond, v_uncond = v[:bsize], v[bsize:]
             norms.append(residual_norm(v_cond, v_uncond))

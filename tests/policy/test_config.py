@@ -63,11 +63,12 @@ def test_cli_fields_parse_with_draccus(config_cls):
     cfg = draccus.parse(
         config_cls,
         args=["--guidance_scale=1.5", "--uncond_mode=black", "--counterfactual_prob=0.2", "--model_size=tiny",
-              "--guided_cameras=[front]", "--device=cpu"],
+              "--guided_cameras=[front]", "--device=cpu", "--guidance_interval=[0.5,1.0]"],
     )
     assert (cfg.guidance_scale, cfg.uncond_mode, cfg.counterfactual_prob, cfg.guided_cameras) == (
         1.5, "black", 0.2, ["front"]
     )
+    assert cfg.guidance_interval == [0.5, 1.0]
 
 
 def test_pi0_config_converts_with_every_field():

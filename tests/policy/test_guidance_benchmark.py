@@ -20,7 +20,9 @@ def test_the_benchmark_reports_every_case_for_every_policy_type():
     assert [r["policy_type"] for r in rows] == ["tag_pi0", "tag_pi05", "tag_smolvla"]
     for r in rows:
         assert r["chunk_size"] == 4 and r["machine"]["torch_threads"] >= 1 and "load_avg_1min" in r["machine"]
-        assert set(r["results"]) == {"plain (w = 1)", "TAG background, cached", "TAG black, cached",
-                                     "TAG background, first call", "TAG erase (per-frame embed)", "naive two-pass TAG"}
+        assert set(r["results"]) == {
+            "plain (w = 1)", "TAG background, cached", "TAG black, cached", "TAG background, first call",
+            "TAG erase (per-frame embed)", "TAG background, first half", "naive two-pass TAG",
+        }
         assert r["results"]["plain (w = 1)"]["ratio_vs_plain"] == 1.0
         assert all(v["n"] == 2 and v["median_ms"] > 0 for v in r["results"].values())

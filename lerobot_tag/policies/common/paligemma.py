@@ -26,6 +26,7 @@ from lerobot.policies.pi0.modeling_pi0 import (
     PiGemmaForCausalLM,
 )
 
+from ...guidance.sampler import first_rows
 from .tokenizer import load_tokenizer
 
 PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
@@ -268,6 +269,10 @@ class PaliGemmaPrefixAdapter:
         # Images and language attend to each other bidirectionally (all zeros in the att mask).
         att_masks = torch.zeros(pad_masks.shape, dtype=torch.bool, device=pad_masks.device)
         return embs, pad_masks, att_masks
+
+    def tag_cond_prefix(self, prefix: PaliGemmaPrefix, bsize: int) -> PaliGemmaPrefix:
+        parts = (prefix.pad_masks, prefix.past_key_values, prefix.inputs)
+        return PaliGemmaPrefix(*(first_rows(x, bsize) for x in parts))
 
     def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> PaliGemmaPrefix:
         """``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``, which the expert reads)."""

@@ -21,6 +21,7 @@ from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatching, pad_tensor
 
 from ...guidance import GuidedSamplerMixin, TAGPolicyMixin
+from ...guidance.sampler import first_rows
 from .configuration_tag_smolvla import TAGSmolVLAConfig
 from .smolvlm_config import local_smolvlm
 
@@ -121,6 +122,10 @@ class TAGVLAFlowMatching(GuidedSamplerMixin, VLAFlowMatching):
         )
         return SmolVLAPrefix(pad_masks, past_key_values)
 
+    def tag_cond_prefix(self, prefix: SmolVLAPrefix, bsize: int) -> SmolVLAPrefix:
+        # A cache of its own: denoise_step crops the cache it is given in place.
+        return SmolVLAPrefix(prefix.pad_masks[:bsize], first_rows(prefix.past_key_values, bsize))
+
     def tag_denoise(self, prefix: SmolVLAPrefix, x_t: Tensor, timestep: Tensor) -> Tensor:
         # LeRobot's denoise_step crops the cache back to the prefix, so it serves every step.
         return self.denoise_step(
@@ -164,8 +169,8 @@ class TAGSmolVLAPolicy(TAGPolicyMixin, SmolVLAPolicy):
 
     def _get_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None, **kwargs) -> Tensor:
         self._tag_check_inputs(batch)
-        if self.config.guidance_scale == 1.0:
-            # v_u + 1 (v_c - v_u) = v_c: the plain policy, the uncond branch is not computed.
+        if not self.config.guides:
+            # w == 1 or no step in the guidance interval: the plain policy, the uncond branch is not computed.
             self.model.last_guidance_residual_norms = None
             return SmolVLAPolicy._get_action_chunk(self, batch, noise, **kwargs)
         return self._guided_action_chunk(batch, noise=noise, **kwargs)
