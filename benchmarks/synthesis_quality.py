@@ -29,7 +29,7 @@ import draccus
 import numpy as np
 
 from lerobot_tag import naming
-from lerobot_tag.synthesis import dataset_io
+from lerobot_tag.datasets import episode_io
 from lerobot_tag.synthesis import masks as mask_ops
 from lerobot_tag.synthesis.inpaint import available_backends, make_inpainter, minimax_remover_available
 from lerobot_tag.synthesis.metrics import mask_iou, region_scores
@@ -94,7 +94,7 @@ def load_reference(cfg: BenchConfig):
         cfg.dataset.root, cfg.dataset.repo_id = str(root), "local/toy_bench"
     if not cfg.dataset.root:
         sys.exit("Give --dataset.root (a LeRobotDataset with _erased/_target_mask streams) or --toy=true.")
-    ds = dataset_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
+    ds = episode_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
     cams = [naming.camera_key(c) for c in cfg.cameras.split(",") if c.strip()] or [
         c
         for c in naming.model_camera_keys(ds.meta.camera_keys)
@@ -114,13 +114,13 @@ def load_reference(cfg: BenchConfig):
     episodes = cfg.dataset.episodes or list(range(min(cfg.max_episodes, ds.meta.total_episodes)))
     samples = []
     for ep in episodes:
-        items = dataset_io.read_episode(ds, ep)
+        items = episode_io.read_episode(ds, ep)
         for cam in cams:
-            frames = dataset_io.camera_frames(items, cam)
-            erased = dataset_io.camera_frames(items, naming.erased_key(cam))
+            frames = episode_io.camera_frames(items, cam)
+            erased = episode_io.camera_frames(items, naming.erased_key(cam))
             mask = np.stack(
                 [
-                    mask_ops.from_mask_image(dataset_io.to_uint8_hwc(it[naming.target_mask_key(cam)]))
+                    mask_ops.from_mask_image(episode_io.to_uint8_hwc(it[naming.target_mask_key(cam)]))
                     for it in items
                 ]
             )

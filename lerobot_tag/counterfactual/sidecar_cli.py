@@ -24,8 +24,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
 
 from .. import naming
-from ..synthesis import dataset_io
-from .frame_store import FrameStoreWriter, episode_path, hwc_shape
+from ..datasets import episode_io
+from ..datasets.frame_store import FrameStoreWriter, episode_path, hwc_shape
 
 logger = logging.getLogger(__name__)
 
@@ -60,9 +60,9 @@ def move_streams_to_store(cfg: SidecarConfig) -> Path:
     todo = [e for e in range(source.meta.total_episodes)
             if not all(episode_path(out, k, e).is_file() for k in keys)]
     for ep in tqdm(todo, desc="storing counterfactual frames", unit="ep"):
-        items = dataset_io.read_episode(source, ep)
+        items = episode_io.read_episode(source, ep)
         states = [it[OBS_STATE].numpy() for it in items] if OBS_STATE in source.meta.features else None
-        writer.write_episode(ep, int(items[0]["index"]), {k: list(dataset_io.camera_frames(items, k)) for k in keys},
+        writer.write_episode(ep, int(items[0]["index"]), {k: list(episode_io.camera_frames(items, k)) for k in keys},
                              states=states)
     return out
 

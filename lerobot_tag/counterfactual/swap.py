@@ -28,8 +28,9 @@ from lerobot.processor import ProcessorStep, ProcessorStepRegistry
 from lerobot.utils.constants import OBS_STATE
 
 from .. import naming
-from . import frame_store, training_context
-from .frame_store import FrameStore
+from ..datasets import frame_store
+from ..datasets.frame_store import FrameStore
+from . import training_context
 
 COUNTERFACTUAL_SWAP_STEP = "tag_counterfactual_swap"
 # Complementary-data key with the (B,) bool mask of swapped samples, for logging and tests.

@@ -25,7 +25,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from .. import naming
-from ..counterfactual.frame_store import FrameStoreWriter
+from ..datasets.frame_store import FrameStoreWriter
 from .configs import TagClutterEnvConfig
 
 logger = logging.getLogger(__name__)
@@ -46,7 +46,7 @@ class RecordConfig:
     # False: record what the --env.erased / --env.background / --env.target_mask flags say.
     counterfactual: bool = True
     # How the counterfactual streams are stored. "sidecar": PNG frames in the dataset's
-    # counterfactual frame store (lerobot_tag.counterfactual.frame_store), which the swap step reads
+    # counterfactual frame store (lerobot_tag.datasets.frame_store), which the swap step reads
     # only for the samples it swaps. "image" / "video": LeRobot features (PNG / AV1 like the cameras),
     # which LeRobot's reader decodes for every sample, swapped or not (image: once per row of the
     # action chunk). Target masks are PNG in every case (exact).

@@ -30,9 +30,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import OBS_STATE
 
 from lerobot_tag import naming
-from lerobot_tag.counterfactual import frame_store
+from lerobot_tag.datasets import episode_io, frame_store
 
-from . import dataset_io
 from . import masks as mask_ops
 from .config import SynthesizeConfig
 from .parse import InstructionCache
@@ -218,8 +217,8 @@ def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
         raise FileExistsError(f"--output.root={out_root} was written by another run meanwhile.")
     work.check_or_write_fingerprint(fingerprint)
 
-    source = dataset_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
-    cameras = dataset_io.resolve_cameras(cfg.camera_list, source)
+    source = episode_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
+    cameras = episode_io.resolve_cameras(cfg.camera_list, source)
     streams = tuple(cfg.stream_list)
     requested = (
         cfg.dataset.episodes if cfg.dataset.episodes is not None else list(range(source.meta.total_episodes))
@@ -246,8 +245,8 @@ def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
     elif synthesizer is not None:
         synthesizer.cache = cache
     for ep in tqdm(pending, desc="synthesizing episodes", unit="ep"):
-        items = dataset_io.read_episode(source, ep)
-        frames = {cam: dataset_io.camera_frames(items, cam) for cam in cameras}
+        items = episode_io.read_episode(source, ep)
+        frames = {cam: episode_io.camera_frames(items, cam) for cam in cameras}
         result = synthesizer.run_episode(ep, items[0]["task"], frames, streams)
         work.save(result)
     synth_seconds = time.perf_counter() - t0
@@ -282,7 +281,7 @@ def assemble(
     if partial.exists():
         shutil.rmtree(partial)  # left by a run killed during assembly; rebuilt from the staged episodes
     out_root.parent.mkdir(parents=True, exist_ok=True)
-    features = dataset_io.output_features(source, cameras, list(streams))
+    features = episode_io.output_features(source, cameras, list(streams))
     stored = {}
     if cfg.output.stream_storage == "sidecar":  # the streams go to the frame store, not to features
         stored = {k: frame_store.hwc_shape(features.pop(k)) for k in list(features) if naming.is_counterfactual_key(k)}
@@ -300,8 +299,8 @@ def assemble(
         ep = report["episode_index"]
         arrays = work.load_arrays(ep)
         frames = []
-        for t, item in enumerate(dataset_io.read_episode(source, ep)):
-            frame = dataset_io.frame_for_output(item, source)
+        for t, item in enumerate(episode_io.read_episode(source, ep)):
+            frame = episode_io.frame_for_output(item, source)
             for cam in cameras:
                 if "erased" in streams:
                     frame[naming.erased_key(cam)] = arrays["erased"][cam][t]

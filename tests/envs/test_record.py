@@ -7,7 +7,7 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
-from lerobot_tag.counterfactual.frame_store import FrameStore
+from lerobot_tag.datasets.frame_store import FrameStore
 from lerobot_tag.envs.configs import TagClutterEnvConfig
 from lerobot_tag.envs.record import RecordConfig, record
 

@@ -9,7 +9,7 @@ import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
-from lerobot_tag.counterfactual.frame_store import FrameStoreWriter
+from lerobot_tag.datasets.frame_store import FrameStoreWriter
 
 RES = 64
 

@@ -6,8 +6,8 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tag import naming
-from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter, episode_path
 from lerobot_tag.counterfactual.sidecar_cli import SidecarConfig, move_streams_to_store
+from lerobot_tag.datasets.frame_store import FrameStore, FrameStoreWriter, episode_path
 
 from .dataset_helpers import write_dataset
 

@@ -16,8 +16,8 @@ from lerobot_tag.counterfactual import (
     CounterfactualSwapProcessorStep,
     training_context,
 )
-from lerobot_tag.counterfactual.frame_store import FrameStore, FrameStoreWriter, download_hint
 from lerobot_tag.counterfactual.training_context import TrainingContext
+from lerobot_tag.datasets.frame_store import FrameStore, FrameStoreWriter, download_hint
 from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
 
 from .helpers import FRONT, WRIST, make_config, raw_observation

@@ -161,7 +161,7 @@ def test_sidecar_output_stores_the_frames_the_features_hold(scripted, toy_source
     the output's indices (episode 1 is dropped, so the output renumbers)."""
     import torch
 
-    from lerobot_tag.counterfactual.frame_store import FrameStore
+    from lerobot_tag.datasets.frame_store import FrameStore
 
     run(config(toy_source, tmp_path / "features"), synthesizer=Counting(scripted, drop={1}))
     cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
