@@ -10,17 +10,28 @@ provides ``_erased`` streams for ``uncond_mode=erase``. On training samples the 
 are dropped after the swap, so they are not moved to the device.
 
 The erased frames come from the batch when the dataset stores them as features, or else from the
-dataset's counterfactual frame store (:mod:`.frame_store`), which is read only for the swapped
-samples: that keeps the calibration's loading cost at about a tenth of a decoded stream.
+dataset's counterfactual frame store (:mod:`lerobot_tag.datasets.frame_store`), which is read only for
+the swapped samples: that keeps the calibration's loading cost at about a tenth of a decoded stream.
+Either way a swapped frame gets the dataset's image transforms like the camera it replaces: LeRobot's
+reader transforms a feature-stored stream as one of its cameras, and the step applies the dataset's own
+transforms to each frame it reads from the store (otherwise "un-augmented" would come to mean "uncond").
+
+Under ``accelerate launch`` (one process per rank, LeRobot seeding every rank alike) each rank draws
+the decisions for its own slice of one global draw, so the ranks decide independently while their
+random streams stay in step, and one process draws exactly what it drew before.
 """
 
 from __future__ import annotations
 
+import json
+import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
+import torch.distributed as dist
 
 from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.lerobot_types import EnvTransition, TransitionKey
@@ -35,6 +46,26 @@ from . import training_context
 COUNTERFACTUAL_SWAP_STEP = "tag_counterfactual_swap"
 # Complementary-data key with the (B,) bool mask of swapped samples, for logging and tests.
 SWAPPED_KEY = "tag_counterfactual_swapped"
+# A folder to which every process appends its swap decisions (swap-rank<r>.jsonl: the samples' dataset
+# indices and whether each was swapped), to check the swap rate and the ranks' independence of a run.
+SWAP_LOG_ENV = "LEROBOT_TAG_SWAP_LOG"
+
+
+def _rank_and_world_size() -> tuple[int, int]:
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def draw_swaps(batch_size: int, prob: float) -> torch.Tensor:
+    """(batch_size,) bool: which samples of this rank's batch are swapped.
+
+    Every rank draws one uniform per sample of the global batch from the global torch RNG and keeps its
+    own slice: ranks seeded alike make independent decisions, their RNGs stay in step, resume restores
+    them (LeRobot saves the torch RNG state), and a single process draws ``torch.rand(batch_size)``.
+    """
+    rank, world_size = _rank_and_world_size()
+    return torch.rand(world_size * batch_size)[rank * batch_size:(rank + 1) * batch_size] < prob
 
 
 @ProcessorStepRegistry.register(name=COUNTERFACTUAL_SWAP_STEP)
@@ -49,14 +80,20 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             stream (default: the run's dataset, below). Not saved: a loaded pipeline reads the store of
             the dataset it is trained on now.
 
-    While ``lerobot-train`` trains a tag_pi0 policy, the run's own probability and cameras
-    (:mod:`.training_context`) take precedence over ``prob`` and ``guided_cameras``, which a loaded
-    step holds from the run that saved it.
+        image_transforms: applied to each frame read from the store, as the dataset's reader applies
+            its transforms to each camera; not saved (the dataset's own are used under lerobot-train).
+
+    While ``lerobot-train`` trains a TAG policy, the run's own probability, cameras and image transforms
+    (:mod:`.training_context`) take precedence over ``prob``, ``guided_cameras`` and
+    ``image_transforms``; a loaded step holds the first two from the run that saved it.
     """
 
     prob: float = 0.1
     guided_cameras: list[str] = field(default_factory=list)
     frames_root: str | None = None
+    # Transforms for frames read from the store (one (C, H, W) frame at a time, as LeRobot's reader
+    # calls them); lerobot-train's dataset's own are used when the policy came from make_policy.
+    image_transforms: Callable | None = field(default=None, repr=False)
     _store: FrameStore | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
@@ -83,7 +120,7 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
                     "set --policy.guided_cameras or --policy.counterfactual_prob=0."
                 )
             batch_size = observation[cameras[0]].shape[0]
-            swapped = torch.rand(batch_size) < prob
+            swapped = draw_swaps(batch_size, prob)
             in_batch = [c for c in cameras if naming.erased_key(c) in observation]
             for cam in in_batch:
                 real, erased = observation[cam], observation[naming.erased_key(cam)]
@@ -100,6 +137,8 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             complementary = dict(transition.get(TransitionKey.COMPLEMENTARY_DATA) or {})
             complementary[SWAPPED_KEY] = swapped
             new_transition[TransitionKey.COMPLEMENTARY_DATA] = complementary
+            if os.environ.get(SWAP_LOG_ENV):
+                _log_swaps(Path(os.environ[SWAP_LOG_ENV]), complementary.get("index"), swapped)
         return new_transition
 
     def _store_for(self, cameras: list[str], context: training_context.TrainingContext | None) -> FrameStore:
@@ -149,6 +188,10 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
                     "(lerobot-tag-record --stream_storage=image) so the dataset windows it too, or use n_obs_steps=1."
                 )
             frames = store.read(naming.erased_key(cam), episodes, indices, states=states)
+            transforms = context.image_transforms if context is not None else None
+            transforms = transforms or self.image_transforms
+            if transforms is not None:
+                frames = torch.stack([transforms(frame) for frame in frames])
             if frames.shape[1:] != real.shape[-3:]:
                 raise ValueError(
                     f"stored {naming.erased_key(cam)} frames have shape {tuple(frames.shape[1:])}, the camera "
@@ -167,3 +210,13 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
     ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
         # Inference keeps the streams (uncond modes read them); training drops them per batch.
         return features
+
+
+def _log_swaps(folder: Path, indices: Any, swapped: torch.Tensor) -> None:
+    rank, world_size = _rank_and_world_size()
+    folder.mkdir(parents=True, exist_ok=True)
+    index = [] if indices is None else torch.as_tensor(indices).flatten().tolist()
+    line = {"rank": rank, "world_size": world_size, "pid": os.getpid(), "index": index,
+            "swapped": swapped.tolist()}
+    with open(folder / f"swap-rank{rank}.jsonl", "a") as f:
+        f.write(json.dumps(line) + "\n")

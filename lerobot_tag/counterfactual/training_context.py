@@ -3,14 +3,22 @@
 ``lerobot-train`` runs the preprocessor saved with the checkpoint it starts from (resume, fine-tuning),
 so a loaded swap step holds the probability, cameras and dataset of *that* run. LeRobot's
 ``make_policy`` builds the policy from the current run's config and dataset (``_runtime_dataset_meta``);
-``TAGPI0Policy`` registers them here, and the swap step prefers them to its saved fields. Custom loops
+the TAG policies register them here, and the swap step prefers them to its saved fields. Custom loops
 that build no policy through ``make_policy`` use the step's own fields.
+
+The swap runs in the training process after the dataloader (``batch = preprocessor(batch)``), so
+frames it reads from the frame store miss the dataset's image transforms, which LeRobot's reader
+applies to every camera inside the dataloader workers. The context therefore also carries the
+dataset's own transforms (:func:`dataset_image_transforms`), which the swap applies to those frames.
 """
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -19,6 +27,7 @@ class TrainingContext:
     counterfactual_prob: float
     guided_cameras: tuple[str, ...]
     repo_id: str | None = None  # names the dataset in the fix for a store a hub download left out
+    image_transforms: Callable | None = None  # the dataset's own (LeRobot's ImageTransforms), or None
 
 
 _current: TrainingContext | None = None
@@ -31,3 +40,27 @@ def register(context: TrainingContext | None) -> None:
 
 def current() -> TrainingContext | None:
     return _current
+
+
+def dataset_image_transforms(dataset_meta: Any) -> Callable | None:
+    """The image transforms of the dataset whose metadata LeRobot's ``make_policy`` was given.
+
+    ``make_policy`` receives only ``dataset.meta``; the transforms live on the dataset object, which
+    ``lerobot-train``'s ``train()`` holds in a local variable while it builds the policy. The calling
+    frames are searched for a torch dataset whose ``meta`` *is* that metadata (the eval split may share
+    it, with no transforms, hence the first one that has transforms). None when there is none, e.g. a
+    custom loop: set ``CounterfactualSwapProcessorStep.image_transforms`` there.
+    """
+    from torch.utils.data import Dataset
+
+    frame = inspect.currentframe()
+    try:
+        while frame is not None:
+            for value in list(frame.f_locals.values()):
+                if (isinstance(value, Dataset) and getattr(value, "meta", None) is dataset_meta
+                        and getattr(value, "image_transforms", None) is not None):
+                    return value.image_transforms
+            frame = frame.f_back
+    finally:
+        del frame
+    return None

@@ -187,3 +187,84 @@ def test_make_policy_registers_the_runs_swap_settings_and_dataset(tmp_path):
         assert training_context.current() == TrainingContext(root, 0.3, (FRONT,), repo_id="local/tag_test")
     finally:
         training_context.register(None)
+
+
+def _brightness_transforms():
+    from lerobot.transforms.transforms import ImageTransformConfig, ImageTransforms, ImageTransformsConfig
+
+    return ImageTransforms(ImageTransformsConfig(enable=True, max_num_transforms=1, tfs={
+        "brightness": ImageTransformConfig(weight=1.0, type="ColorJitter", kwargs={"brightness": (0.5, 1.5)})}))
+
+
+def test_swapped_store_frames_get_the_datasets_image_transforms(tmp_path):
+    """Through LeRobot's reader and make_policy: the wrist camera (transformed by the reader) and the front
+    frames swapped in from the store (transformed by the swap step) get the same brightness statistics;
+    without transforms the swapped frames are the stored ones. Feature-stored streams are transformed by
+    LeRobot's reader itself, as one of its cameras."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.factory import make_policy
+    from scipy.stats import ks_2samp
+
+    from .dataset_helpers import write_dataset
+
+    root = write_dataset(tmp_path / "data", erased_storage="sidecar", episodes=2, frames=12)
+    raw = LeRobotDataset("local/tag_test", root=root)
+    augmented = LeRobotDataset("local/tag_test", root=root, image_transforms=_brightness_transforms())
+    store = FrameStore(root)
+
+    def build_policy(dataset):  # as lerobot-train's train() does, with the dataset in a local variable
+        return make_policy(make_config(counterfactual_prob=1.0, input_features={}, output_features={}),
+                           ds_meta=dataset.meta)
+
+    erased = naming.erased_key(FRONT)
+    try:
+        build_policy(augmented)
+        assert training_context.current().image_transforms is augmented.image_transforms
+        pre, _ = make_tag_pi0_pre_post_processors(make_config(counterfactual_prob=1.0))
+        wrist_ratio, front_ratio = [], []
+        torch.manual_seed(0)
+        for _ in range(4):  # epochs: fresh transforms every time
+            loader = torch.utils.data.DataLoader(augmented, batch_size=8, shuffle=True)
+            for batch in loader:
+                index, episode = batch["index"].tolist(), batch["episode_index"].tolist()
+                out = pre(dict(batch))
+                reference = {i: raw[i] for i in index}
+                stored = store.read(erased, episode, index)
+                for row, i in enumerate(index):
+                    wrist_ratio.append((out[WRIST][row].mean() / reference[i][WRIST].mean()).item())
+                    front_ratio.append((out[FRONT][row].mean() / stored[row].mean()).item())
+        wrist_ratio, front_ratio = torch.tensor(wrist_ratio), torch.tensor(front_ratio)
+        assert wrist_ratio.std() > 0.1 and front_ratio.std() > 0.1  # both transformed
+        assert ks_2samp(wrist_ratio.numpy(), front_ratio.numpy()).pvalue > 0.001
+        assert abs(wrist_ratio.mean() - front_ratio.mean()) < 0.08
+
+        build_policy(raw)  # no transforms: the swapped frames are exactly the stored ones
+        assert training_context.current().image_transforms is None
+        batch = next(iter(torch.utils.data.DataLoader(raw, batch_size=8)))
+        out = pre(dict(batch))
+        assert torch.equal(out[FRONT], store.read(erased, batch["episode_index"].tolist(), batch["index"].tolist()))
+    finally:
+        training_context.register(None)
+
+    as_feature = write_dataset(tmp_path / "features", erased_storage="image", episodes=1, frames=4)
+    raw = LeRobotDataset("local/tag_test", root=as_feature)[0]
+    torch.manual_seed(0)
+    transformed = LeRobotDataset("local/tag_test", root=as_feature, image_transforms=_brightness_transforms())[0]
+    assert not torch.equal(transformed[erased], raw[erased])
+
+
+def test_ranks_draw_independent_swaps_from_one_global_stream(monkeypatch):
+    from lerobot_tag.counterfactual import swap
+
+    torch.manual_seed(3)
+    reference = torch.rand(2 * 64) < 0.5
+    masks = []
+    for rank in (0, 1):
+        monkeypatch.setattr(swap, "_rank_and_world_size", lambda rank=rank: (rank, 2))
+        torch.manual_seed(3)  # LeRobot seeds every rank alike
+        masks.append(swap.draw_swaps(64, 0.5))
+    assert not torch.equal(masks[0], masks[1])
+    assert torch.equal(torch.cat(masks), reference)  # together: one draw over the global batch
+    monkeypatch.setattr(swap, "_rank_and_world_size", lambda: (0, 1))
+    torch.manual_seed(3)
+    assert torch.equal(swap.draw_swaps(64, 0.5), torch.rand(64, generator=torch.Generator().manual_seed(3)) < 0.5)
