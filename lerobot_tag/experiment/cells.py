@@ -3,7 +3,7 @@
 One JSON per (run, setting, guidance cell) holds its episodes; a ``CellStats`` pools the episodes of
 every training seed of a cell. Rates carry 95% Wilson intervals (sound at 0% and 100%); the process
 score a normal-approximation one. Two rates differ, on this page's terms, only when their intervals
-are apart.
+are apart. The binomial arithmetic is scipy's (``binomtest``), not written out here.
 """
 
 from __future__ import annotations
@@ -14,19 +14,18 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from scipy.stats import binomtest
+
 RATES = ("is_success", "wrong_object", "near_miss")
 Z95 = 1.959964
 
 
-def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial rate (sound at 0% and 100%, unlike the normal one)."""
+def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial rate (sound at 0% and 100%, unlike the normal one)."""
     if n <= 0:
         raise ValueError("wilson() needs at least one trial")
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 @dataclass
@@ -168,10 +167,10 @@ class Paired:
     def p_value(self) -> float:
         """Exact two-sided sign (McNemar) test on the discordant scenes: under no effect each discordant
         scene is equally likely to go either way."""
-        n, k = self.gained + self.lost, min(self.gained, self.lost)
+        n = self.gained + self.lost
         if n == 0:
             return 1.0
-        return min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n)
+        return float(binomtest(self.gained, n, 0.5, alternative="two-sided").pvalue)
 
     def __add__(self, other: Paired) -> Paired:
         return Paired(self.gained + other.gained, self.lost + other.lost, self.pairs + other.pairs)

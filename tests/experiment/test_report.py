@@ -8,9 +8,12 @@ from lerobot_tag.experiment.cells import Paired, load_cells, paired, pool, wilso
 from lerobot_tag.experiment.report import render, write_report
 
 
-def test_wilson_matches_the_closed_form_and_stays_in_bounds():
+def test_wilson_matches_known_values_and_stays_in_bounds():
     lo, hi = wilson(50, 100)
     assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+    # 7/20 at 95%: 0.1812-0.5671, the score interval without continuity correction (Newcombe 1998, method 3)
+    assert wilson(7, 20) == pytest.approx((0.181192, 0.567146), abs=1e-6)
+    assert wilson(7, 20, confidence=0.99) == pytest.approx((0.146393, 0.628338), abs=1e-6)  # the closed form, z 2.5758
     assert wilson(0, 100)[0] == 0.0 and 0.03 < wilson(0, 100)[1] < 0.04  # not a zero-width interval
     assert wilson(100, 100)[1] == 1.0
     with pytest.raises(ValueError):
@@ -171,8 +174,9 @@ def test_report_flags_arms_that_pool_different_training_seeds(tmp_path):
 
 
 def test_sign_test_is_exact_and_two_sided():
-    assert Paired(8, 0, 40).p_value == 2 / 2**8
-    assert Paired(1, 9, 40).p_value == pytest.approx(2 * (1 + 10) / 2**10)
+    assert Paired(8, 0, 40).p_value == pytest.approx(2 / 2**8, rel=1e-12)
+    assert Paired(1, 9, 40).p_value == pytest.approx(2 * (1 + 10) / 2**10, rel=1e-12)
+    assert Paired(9, 1, 40).p_value == Paired(1, 9, 40).p_value
     assert Paired(5, 5, 40).p_value == 1.0 and Paired(0, 0, 40).p_value == 1.0
     assert Paired(3, 1, 40) + Paired(5, 0, 60) == Paired(8, 1, 100)
 
