@@ -138,8 +138,13 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             complementary[SWAPPED_KEY] = swapped
             new_transition[TransitionKey.COMPLEMENTARY_DATA] = complementary
             if os.environ.get(SWAP_LOG_ENV):
-                _log_swaps(Path(os.environ[SWAP_LOG_ENV]), complementary.get("index"), swapped)
+                _log_swaps(Path(os.environ[SWAP_LOG_ENV]), complementary.get("index"), swapped,
+                           transformed=self._transforms(context) is not None)
         return new_transition
+
+    def _transforms(self, context: training_context.TrainingContext | None) -> Callable | None:
+        """The image transforms for frames read from the store: the running dataset's, else the step's."""
+        return (context.image_transforms if context is not None else None) or self.image_transforms
 
     def _store_for(self, cameras: list[str], context: training_context.TrainingContext | None) -> FrameStore:
         root = self.frames_root or (context.dataset_root if context is not None else None)
@@ -188,8 +193,7 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
                     "(lerobot-tag-record --stream_storage=image) so the dataset windows it too, or use n_obs_steps=1."
                 )
             frames = store.read(naming.erased_key(cam), episodes, indices, states=states)
-            transforms = context.image_transforms if context is not None else None
-            transforms = transforms or self.image_transforms
+            transforms = self._transforms(context)
             if transforms is not None:
                 frames = torch.stack([transforms(frame) for frame in frames])
             if frames.shape[1:] != real.shape[-3:]:
@@ -212,11 +216,11 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
         return features
 
 
-def _log_swaps(folder: Path, indices: Any, swapped: torch.Tensor) -> None:
+def _log_swaps(folder: Path, indices: Any, swapped: torch.Tensor, *, transformed: bool) -> None:
     rank, world_size = _rank_and_world_size()
     folder.mkdir(parents=True, exist_ok=True)
     index = [] if indices is None else torch.as_tensor(indices).flatten().tolist()
     line = {"rank": rank, "world_size": world_size, "pid": os.getpid(), "index": index,
-            "swapped": swapped.tolist()}
+            "swapped": swapped.tolist(), "store_frames_transformed": transformed}
     with open(folder / f"swap-rank{rank}.jsonl", "a") as f:
         f.write(json.dumps(line) + "\n")

@@ -201,9 +201,10 @@ def test_swapped_store_frames_get_the_datasets_image_transforms(tmp_path):
     frames swapped in from the store (transformed by the swap step) get the same brightness statistics;
     without transforms the swapped frames are the stored ones. Feature-stored streams are transformed by
     LeRobot's reader itself, as one of its cameras."""
+    from scipy.stats import ks_2samp
+
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.policies.factory import make_policy
-    from scipy.stats import ks_2samp
 
     from .dataset_helpers import write_dataset
 
