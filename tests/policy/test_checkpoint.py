@@ -1,6 +1,7 @@
 """Checkpoints of every TAG type: round trip, plain base checkpoints, strict loading, the hub push path."""
 
 import json
+import logging
 from pathlib import Path
 
 import pytest
@@ -53,6 +54,18 @@ def test_save_and_load_round_trip_with_processors(kit, tmp_path):
     noise = noise_for(policy, 2)
     assert torch.equal(policy.predict_action_chunk(b1, noise=noise.clone()),
                        loaded.predict_action_chunk(b2, noise=noise.clone()))
+
+
+@pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=lambda k: k.type)
+def test_loading_prints_no_patch_embedding_noise_but_keeps_other_warnings(kit, tmp_path, caplog):
+    """LeRobot's pi0/pi05 key fixer warns for every patch_embedding key and keeps it; the strict load
+    after it is the real check, so that line is dropped, and only that line."""
+    make_policy(seed=0, kit=kit).save_pretrained(tmp_path)
+    with caplog.at_level("WARNING"):
+        kit.policy_cls.from_pretrained(tmp_path)
+        logging.warning("Vision embedding key might need handling: outside the loader")
+    messages = [r.getMessage() for r in caplog.records]
+    assert messages == ["Vision embedding key might need handling: outside the loader"], messages
 
 
 def test_missing_weights_is_an_error_not_random_weights(kit, tmp_path):

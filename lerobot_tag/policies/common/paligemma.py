@@ -10,6 +10,7 @@ adapter pi0 and pi05 have in common: SigLIP embeddings and one prefix forward in
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -213,10 +214,24 @@ def init_small_pi_model(
         module.forward = torch.compile(module.forward, mode=config.compile_mode)
 
 
+class _DropPatchEmbeddingNotes(logging.Filter):
+    """LeRobot's key fixer warns "Vision embedding key might need handling" for every ``patch_embedding``
+    key of every checkpoint and then keeps the key as it is; with strict loading after it, a key that
+    really needed handling fails loudly, so that warning is noise."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Vision embedding key might need handling")
+
+
 def fix_openpi_state_dict(policy, state_dict: dict[str, Tensor]) -> dict[str, Tensor]:
     """A pi0 / pi05 checkpoint's keys as the module names them: the base policy's own key fixer (openpi
     names) and the ``model.`` prefix. Used as the policies' ``_tag_fix_state_dict``."""
-    state_dict = policy._fix_pytorch_state_dict_keys(state_dict, policy.config)
+    root, quiet = logging.getLogger(), _DropPatchEmbeddingNotes()
+    root.addFilter(quiet)
+    try:
+        state_dict = policy._fix_pytorch_state_dict_keys(state_dict, policy.config)
+    finally:
+        root.removeFilter(quiet)
     return {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}
 
 
