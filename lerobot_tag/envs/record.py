@@ -42,9 +42,10 @@ class RecordConfig:
     num_episodes: int = 50
     seed: int = 0
     noise_std: float = 0.3  # DART noise on the executed xyz action (action units)
-    # Record every counterfactual stream (erased, background, target mask) of --env.stream_cameras.
-    # False: record what the --env.erased / --env.background / --env.target_mask flags say.
-    counterfactual: bool = True
+    # Which counterfactual streams (erased, background, target mask) of --env.stream_cameras to record.
+    # Unset: all three, unless some --env.erased / --env.background / --env.target_mask is true, then
+    # exactly those. true: all three. false: what those flags say (all off: cameras only).
+    counterfactual: bool | None = None
     # How the counterfactual streams are stored. "sidecar": PNG frames in the dataset's
     # counterfactual frame store (lerobot_tag.datasets.frame_store), which the swap step reads
     # only for the samples it swaps. "image" / "video": LeRobot features (PNG / AV1 like the cameras),
@@ -72,6 +73,8 @@ class RecordConfig:
             raise ValueError("--resume and --overwrite exclude each other; pick one.")
         if self.repo_id is None:
             self.repo_id = f"local/tag_clutter_{self.env.task}"
+        if self.counterfactual is None:
+            self.counterfactual = not (self.env.erased or self.env.background or self.env.target_mask)
         if self.counterfactual:
             self.env.erased = self.env.background = self.env.target_mask = True
             self.env.__post_init__()  # refresh features with the streams
@@ -211,7 +214,19 @@ def _next_seed_offset(ds: LeRobotDataset) -> int:
 @parser.wrap()
 def record_cli(cfg: RecordConfig) -> None:
     ds = record(cfg)
-    print(f"dataset at {ds.root}: {ds.meta.total_episodes} episodes, {ds.meta.total_frames} frames")
+    print(summary(cfg, ds))
+
+
+def summary(cfg: RecordConfig, ds: LeRobotDataset) -> str:
+    """What was written and where, with the dataset flags that train on it (LeRobot looks a dataset up
+    on the hub unless it is given its root)."""
+    streams = sorted(k for k in cfg.env.pixel_keys if naming.parse_stream_key(k) is not None)
+    where = "the frame store" if cfg.stream_storage == "sidecar" else f"{cfg.stream_storage} features"
+    return (
+        f"dataset {cfg.repo_id} at {ds.root}: {ds.meta.total_episodes} episodes, {ds.meta.total_frames} "
+        f"frames; counterfactual streams ({where}): {', '.join(streams) or 'none'}\n"
+        f"train on it with: lerobot-train --dataset.repo_id={cfg.repo_id} --dataset.root={ds.root} ..."
+    )
 
 
 def main() -> None:

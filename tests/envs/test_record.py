@@ -116,3 +116,27 @@ def test_record_only_the_streams_asked_for(tmp_path):
     ]
     assert sorted(ds.meta.video_keys) == images
     assert ds[0]["observation.images.front_erased"].shape == (3, 32, 32)
+
+
+def test_which_streams_the_recorder_records():
+    """Unset --counterfactual: every stream, or exactly those named by --env.<stream>=true."""
+    def streams(**kw):
+        env = {k: kw.pop(k) for k in ("erased", "background", "target_mask") if k in kw}
+        cfg = RecordConfig(env=TagClutterEnvConfig(task="reach", stream_cameras=["front"], **env), **kw)
+        return sorted(k for k in cfg.env.pixel_keys if "_" in k)
+
+    every = ["front_background", "front_erased", "front_target_mask"]
+    assert streams() == every
+    assert streams(erased=True, background=True) == ["front_background", "front_erased"]
+    assert streams(erased=True) == ["front_erased"]
+    assert streams(counterfactual=True, erased=True) == every
+    assert streams(counterfactual=False) == []
+
+
+def test_the_recorder_says_where_it_wrote_and_how_to_train_on_it(tmp_path):
+    from lerobot_tag.envs.record import summary
+
+    cfg = _cfg(tmp_path / "ds", 1)
+    text = summary(cfg, record(cfg))
+    assert f"--dataset.repo_id=local/tag_test --dataset.root={tmp_path / 'ds'}" in text
+    assert "front_erased" in text and "frame store" in text
