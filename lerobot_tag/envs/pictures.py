@@ -2,6 +2,11 @@
 
     MUJOCO_GL=egl python -m lerobot_tag.envs.pictures --out docs/images
 
+or save one camera's static background as a PNG, the file a robot would photograph of its empty scene
+(for ``--policy.background_images``; without perturbations it is the same for every seed of a task):
+
+    MUJOCO_GL=egl python -m lerobot_tag.envs.pictures --background=reach --size=64 --out=background_front.png
+
 The frame is taken from a scripted-expert episode, part-way through, so that the arm and the
 target are both in view.
 """
@@ -79,12 +84,29 @@ def perturbation_strip(task: str, seed: int, size: int, scale: int = 2) -> Image
     return img
 
 
+def save_background(task: str, camera: str, size: int, seed: int, out: Path) -> Path:
+    """The static background (every movable object and the robot hidden) of ``camera`` at reset."""
+    if camera not in CAMERAS:
+        raise ValueError(f"camera {camera!r} is not one of {list(CAMERAS)}; fix --camera.")
+    env = TagClutterEnv(task=task, image_size=size, background=True, stream_cameras=[camera])
+    obs, _ = env.reset(seed=seed)
+    env.close()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(obs["pixels"][naming.stream_key(camera, naming.Stream.BACKGROUND)]).save(out)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="tag_clutter pictures for the docs")
     ap.add_argument("--out", default="docs/images")
     ap.add_argument("--size", type=int, default=128)
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--background", choices=sorted(TASKS), help="save this task's background PNG to --out")
+    ap.add_argument("--camera", default="front", help="with --background: the camera")
     args = ap.parse_args()
+    if args.background:
+        print(save_background(args.background, args.camera, args.size, args.seed, Path(args.out)))
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for task in TASKS:
