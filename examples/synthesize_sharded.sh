@@ -1,37 +1,40 @@
 #!/usr/bin/env bash
-# Counterfactual synthesis of a large dataset in shards (one per machine or GPU), then one merge.
-# Each shard is resumable: rerun the same command after a crash and it continues.
+# Counterfactual synthesis of a large dataset in shards, as a datatrove pipeline (docs/synthesis.md,
+# "On a cluster"): one task per shard, then one merge into the output dataset. Rerun the same command
+# after a crash or a preempted job: finished shards are skipped, the others resume from their last
+# finished episode.
+#   EXECUTOR=local (default): WORKERS shard processes at a time on this machine.
+#   EXECUTOR=slurm: a job array on PARTITION plus a merge job after it; DRY_RUN=true only writes the
+#   sbatch scripts (under $LOGS) and prints the commands that would submit them.
 set -euo pipefail
 DATASET=${DATASET:-me/my_dataset}   # hub id (or any name with --dataset.root)
 ROOT=${ROOT:-}                      # local dataset directory; empty: fetch $DATASET from the hub
 SHARDS=${SHARDS:-4}
 CAMERA=${CAMERA:-front}
+EXECUTOR=${EXECUTOR:-local}
+WORKERS=${WORKERS:-2}
+PARTITION=${PARTITION:-gpu}
+DRY_RUN=${DRY_RUN:-false}
 NAME=${DATASET##*/}
+OUT=${OUT:-data/${NAME}_tag}
+LOGS=${LOGS:-logs/${NAME}_tag}
 root_arg=()
 [ -n "$ROOT" ] && root_arg=(--dataset.root="$ROOT")
 
-# 1. One command per shard; run them on different machines, or in sequence as here.
-for i in $(seq 0 $((SHARDS - 1))); do
-  lerobot-tag-synthesize --dataset.repo_id="$DATASET" "${root_arg[@]}" --cameras="$CAMERA" \
-    --num_shards="$SHARDS" --shard_index="$i" \
-    --output.root="data/${NAME}_tag_shard$i" --output.repo_id="local/${NAME}_tag_shard$i"
-done
+executor_args=(--executor.type="$EXECUTOR" --executor.workers="$WORKERS" --executor.logs_dir="$LOGS")
+if [ "$EXECUTOR" = slurm ]; then
+  executor_args+=(--executor.partition="$PARTITION" --executor.gpus_per_task=1 --executor.cpus_per_task=8
+                  --executor.time=12:00:00 --executor.dry_run="$DRY_RUN")
+fi
 
-# 2. Merge with LeRobot's own aggregation (shard order keeps the source episode order).
-repo_ids=$(for i in $(seq 0 $((SHARDS - 1))); do printf "'local/%s_tag_shard%d'," "$NAME" "$i"; done)
-roots=$(for i in $(seq 0 $((SHARDS - 1))); do printf "'data/%s_tag_shard%d'," "$NAME" "$i"; done)
-lerobot-edit-dataset --new_repo_id="${DATASET}_tag" --new_root="data/${NAME}_tag" \
-  --operation.type=merge --operation.repo_ids="[${repo_ids%,}]" --operation.roots="[${roots%,}]"
+# The streams go straight to the frame store that training reads (the merge renumbers it); use
+# --output.stream_storage=feature to keep them as dataset features instead.
+lerobot-tag-synthesize --dataset.repo_id="$DATASET" "${root_arg[@]}" --cameras="$CAMERA" \
+  --output.root="$OUT" --output.repo_id="${DATASET}_tag" --output.stream_storage=sidecar \
+  --num_shards="$SHARDS" "${executor_args[@]}"
 
-# 3. For training: the streams into the frame store, read only for swapped samples (docs/policy.md).
-lerobot-tag-sidecar --repo_id="${DATASET}_tag" --root="data/${NAME}_tag" --output_root="data/${NAME}_tag_train"
-
-# 4. One report for the merged dataset (episode indices shifted like the merge).
-python - "$SHARDS" "$NAME" <<'PY'
-import json, sys
-from lerobot_tag.synthesis.report import merge_run_reports
-n, name = int(sys.argv[1]), sys.argv[2]
-reports = [json.load(open(f"data/{name}_tag_shard{i}/synthesis_report.json")) for i in range(n)]
-json.dump(merge_run_reports(reports), open(f"data/{name}_tag/synthesis_report.json", "w"), indent=2)
-print(json.dumps(merge_run_reports(reports)["summary"], indent=2))
-PY
+# Local: the merged dataset and its report (every shard's episodes, in source order) are ready.
+if [ "$EXECUTOR" = local ]; then
+  python -c "import json, sys; print(json.dumps(json.load(open(sys.argv[1]))['summary'], indent=2))" \
+    "$OUT/synthesis_report.json"
+fi

@@ -5,12 +5,16 @@ Example::
     lerobot-tag-synthesize --dataset.repo_id=me/pick_place --dataset.root=data/pick_place \
         --output.root=data/pick_place_tag --cameras=front
 
-Shards (``--num_shards=N --shard_index=i``, each with its own ``--output.root``) are merged with
-``lerobot-edit-dataset --operation.type merge``. See docs/synthesis.md.
+Large datasets run in shards as a datatrove pipeline, merged into ``--output.root`` when all are done:
+``--num_shards=N --executor.type=local --executor.workers=K`` on one machine, or ``--executor.type=slurm
+--executor.partition=...`` on a cluster (``--executor=local`` is short for ``--executor.type=local``).
+Without an executor, ``--num_shards=N --shard_index=i`` runs one shard by hand, each with its own
+``--output.root``, merged with ``lerobot-edit-dataset --operation.type merge``. See docs/synthesis.md.
 """
 
 import json
 import logging
+import sys
 
 from lerobot.configs import parser
 
@@ -19,9 +23,16 @@ from .runner import run
 
 
 @parser.wrap()
-def synthesize(cfg: SynthesizeConfig) -> dict:
+def synthesize(cfg: SynthesizeConfig) -> dict | None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    report = run(cfg)
+    if cfg.executor is None:
+        report = run(cfg)
+    else:
+        from .distributed import run_distributed  # datatrove is imported only for executor runs
+
+        report = run_distributed(cfg)
+        if report is None:  # Slurm: submitted (or written, with --executor.dry_run), finished later
+            return None
     print(
         json.dumps(
             {"output": cfg.output.root, **report["summary"], "stage_fps": report["stage_fps"]}, indent=2
@@ -30,7 +41,13 @@ def synthesize(cfg: SynthesizeConfig) -> dict:
     return report
 
 
+def executor_shorthand(args: list[str]) -> list[str]:
+    """``--executor=local`` for ``--executor.type=local`` (draccus names a choice only through ``.type``)."""
+    return [f"--executor.type={a.split('=', 1)[1]}" if a.startswith("--executor=") else a for a in args]
+
+
 def main() -> None:
+    sys.argv[1:] = executor_shorthand(sys.argv[1:])
     synthesize()
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import draccus
+
 from .detect import INITIAL_THRESHOLD, MAX_AREA_FRACTION, THRESHOLD_STEP
 
 MODES = ("erase", "gray_mask", "black_mask")
@@ -85,6 +87,47 @@ class VerifyConfig:
 
 
 @dataclass
+class ExecutorConfig(draccus.ChoiceRegistry):
+    """How the shards run as a datatrove pipeline (``--executor.type=local|slurm``), as LeRobot ports and
+    merges large datasets: one datatrove task per shard (rank = ``--shard_index``, world size =
+    ``--num_shards``), then one merge task. Unset (the default): one shard, in this process."""
+
+    # datatrove's logging dir (completion markers, per-task logs, stats); default "<work_dir>/datatrove".
+    logs_dir: str | None = None
+
+    @property
+    def type(self) -> str:
+        return self.get_choice_name(self.__class__)
+
+
+@ExecutorConfig.register_subclass("local")
+@dataclass
+class LocalExecutorConfig(ExecutorConfig):
+    # Shards synthesized at the same time, each in its own process with its own models (on one GPU they
+    # share its memory). 1 runs them one after another in this process.
+    workers: int = 1
+
+
+@ExecutorConfig.register_subclass("slurm")
+@dataclass
+class SlurmExecutorConfig(ExecutorConfig):
+    partition: str = ""  # required; `sinfo --format="%R"` lists them
+    time: str = "24:00:00"  # per shard job
+    cpus_per_task: int = 8
+    mem_per_cpu_gb: int = 4
+    gpus_per_task: int = 1  # the merge job asks for none
+    workers: int = -1  # shard jobs running at once (the array's %N limit); -1: as many as Slurm allows
+    job_name: str = "lerobot_tag_synthesize"
+    qos: str = ""  # empty: the cluster's default
+    # Shell line that makes lerobot-tag-synthesize importable on the nodes; default: activate the virtual
+    # environment running this command, if any.
+    env_command: str = ""
+    sbatch_args: dict[str, str] = field(default_factory=dict)  # more #SBATCH lines, e.g. {"account": "x"}
+    # Write the sbatch scripts (and what they load) to the logs dir and print them; submit nothing.
+    dry_run: bool = False
+
+
+@dataclass
 class SynthesizeConfig:
     dataset: DatasetSpec = field(default_factory=DatasetSpec)
     output: OutputSpec = field(default_factory=OutputSpec)
@@ -103,6 +146,7 @@ class SynthesizeConfig:
     num_shards: int = 1
     shard_index: int = 0
     device: str = "auto"
+    executor: ExecutorConfig | None = None
 
     def __post_init__(self):
         problems = []
@@ -120,10 +164,11 @@ class SynthesizeConfig:
         if self.output.stream_storage not in STREAM_STORAGES:
             problems.append(f"--output.stream_storage={self.output.stream_storage!r}: choose one of "
                             f"{list(STREAM_STORAGES)}.")
-        elif self.output.stream_storage == "sidecar" and self.num_shards > 1:
+        elif self.output.stream_storage == "sidecar" and self.num_shards > 1 and self.executor is None:
             problems.append(
                 "--output.stream_storage=sidecar cannot be merged across shards (the store is keyed by the final "
-                "frame indices): keep the default 'feature', merge the shards, then run lerobot-tag-sidecar."
+                "frame indices): keep the default 'feature', merge the shards, then run lerobot-tag-sidecar; or "
+                "run the shards with --executor.type=local|slurm, whose merge step renumbers the store."
             )
         if self.num_shards < 1 or not 0 <= self.shard_index < self.num_shards:
             problems.append(
@@ -142,6 +187,7 @@ class SynthesizeConfig:
             or not 0 < self.detection.background_max_area_fraction <= 1
         ):
             problems.append("--detection.*max_area_fraction must lie in (0, 1].")
+        problems += self._executor_problems()
         if self.dataset.root and self.output.root:
             src, dst = Path(self.dataset.root).resolve(), Path(self.output.root).resolve()
             if dst == src or src in dst.parents or dst in src.parents:
@@ -151,6 +197,32 @@ class SynthesizeConfig:
                 )
         if problems:
             raise ValueError("Invalid synthesis config:\n  " + "\n  ".join(problems))
+
+    def _executor_problems(self) -> list[str]:
+        ex = self.executor
+        if ex is None:
+            return []
+        problems = []
+        if self.shard_index != 0:
+            problems.append(
+                f"--shard_index={self.shard_index} picks one shard to run by hand; --executor.type={ex.type} runs "
+                "every shard (one task each, --num_shards of them) and merges them: drop --shard_index."
+            )
+        if isinstance(ex, LocalExecutorConfig) and ex.workers < 1:
+            problems.append(f"--executor.workers={ex.workers}: the number of shard processes run at once, >= 1.")
+        if isinstance(ex, SlurmExecutorConfig):
+            if not ex.partition:
+                problems.append("--executor.type=slurm needs --executor.partition (sinfo --format=\"%R\" lists them).")
+            if ex.workers < 1 and ex.workers != -1:
+                problems.append(
+                    f"--executor.workers={ex.workers}: the shard jobs run at once, >= 1, or -1 for no limit."
+                )
+            if ex.cpus_per_task < 1 or ex.mem_per_cpu_gb < 1 or ex.gpus_per_task < 0:
+                problems.append(
+                    "--executor.cpus_per_task and --executor.mem_per_cpu_gb must be >= 1, "
+                    "--executor.gpus_per_task >= 0."
+                )
+        return problems
 
     @property
     def camera_list(self) -> list[str]:
@@ -180,4 +252,5 @@ class SynthesizeConfig:
             d["dataset"]["root"] = str(Path(self.dataset.root).resolve())
         d["parse"].pop("cache_path", None)
         d.pop("device", None)
+        d.pop("executor", None)  # where the shards run does not change what they produce
         return d

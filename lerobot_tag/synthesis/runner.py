@@ -92,6 +92,23 @@ def settings_from(cfg: SynthesizeConfig) -> PipelineSettings:
     )
 
 
+def check_or_write_fingerprint(path: Path, fingerprint: dict) -> None:
+    """``path/config.json`` records the settings of the run that owns ``path``; a rerun must match them."""
+    f = path / "config.json"
+    if f.exists():
+        old = json.loads(f.read_text())
+        if old != json.loads(json.dumps(fingerprint)):
+            diff = sorted(
+                k for k in set(old) | set(fingerprint) if old.get(k) != json.loads(json.dumps(fingerprint.get(k)))
+            )
+            raise ValueError(
+                f"{path} holds a run with different settings ({diff}). Rerun with the same "
+                "settings to resume it, or choose another --output.root / --output.work_dir."
+            )
+    else:
+        write_json_atomic(f, fingerprint)
+
+
 class WorkDir:
     """The staging area: one report (and, if kept, one npz) per finished episode."""
 
@@ -124,21 +141,7 @@ class WorkDir:
         self.episodes.mkdir(parents=True, exist_ok=True)
         for stale in self.episodes.glob(".*"):  # temporary files of writes a kill interrupted
             stale.unlink(missing_ok=True)
-        f = self.path / "config.json"
-        if f.exists():
-            old = json.loads(f.read_text())
-            if old != json.loads(json.dumps(fingerprint)):
-                diff = sorted(
-                    k
-                    for k in set(old) | set(fingerprint)
-                    if old.get(k) != json.loads(json.dumps(fingerprint.get(k)))
-                )
-                raise ValueError(
-                    f"{self.path} holds a run with different settings ({diff}). Rerun with the same "
-                    "settings to resume it, or choose another --output.root / --output.work_dir."
-                )
-        else:
-            write_json_atomic(f, fingerprint)
+        check_or_write_fingerprint(self.path, fingerprint)
 
     def report_path(self, ep: int) -> Path:
         return self.episodes / f"ep_{ep:06d}.json"
@@ -189,18 +192,28 @@ class WorkDir:
         return [json.loads(self.report_path(e).read_text()) for e in episodes]
 
 
+def finished_report(out_root: Path, fingerprint: dict) -> dict | None:
+    """The report of a finished run of these settings at ``out_root``, else None."""
+    done = Path(out_root) / REPORT_NAME
+    if done.exists() and (report := json.loads(done.read_text())).get("config") == json.loads(json.dumps(fingerprint)):
+        return report
+    return None
+
+
+def partial_path(out_root: Path) -> Path:
+    """Where the output is written before it is renamed to ``out_root``, complete."""
+    return out_root.parent / f".{out_root.name}.partial"
+
+
 def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = None) -> dict:
     """Synthesize the shard and assemble the output; returns the run report. Safe to rerun after a kill."""
     out_root = Path(cfg.output.root)
     work = WorkDir(cfg.work_dir)
     fingerprint = cfg.fingerprint()
     if out_root.exists():
-        done = out_root / REPORT_NAME
-        if done.exists() and json.loads(done.read_text()).get("config") == json.loads(
-            json.dumps(fingerprint)
-        ):
+        if (done := finished_report(out_root, fingerprint)) is not None:
             log.info("%s is already complete; nothing to do.", out_root)
-            return json.loads(done.read_text())
+            return done
         raise FileExistsError(
             f"--output.root={out_root} already exists and is not a finished run of these settings. "
             "Choose a new directory or delete it."
@@ -244,7 +257,8 @@ def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
         synthesizer = build_synthesizer(cfg, cache)
     elif synthesizer is not None:
         synthesizer.cache = cache
-    for ep in tqdm(pending, desc="synthesizing episodes", unit="ep"):
+    shard = f"shard {cfg.shard_index}/{cfg.num_shards}: " if cfg.num_shards > 1 else ""
+    for ep in tqdm(pending, desc=f"{shard}synthesizing episodes", unit="ep"):
         items = episode_io.read_episode(source, ep)
         frames = {cam: episode_io.camera_frames(items, cam) for cam in cameras}
         result = synthesizer.run_episode(ep, items[0]["task"], frames, streams)
@@ -277,7 +291,7 @@ def assemble(
 ) -> None:
     """Write the output dataset into a temporary sibling of ``output.root`` (renamed in ``finish``)."""
     out_root = Path(cfg.output.root)
-    partial = out_root.parent / f".{out_root.name}.partial"
+    partial = partial_path(out_root)
     if partial.exists():
         shutil.rmtree(partial)  # left by a run killed during assembly; rebuilt from the staged episodes
     out_root.parent.mkdir(parents=True, exist_ok=True)
@@ -323,7 +337,8 @@ def assemble(
 
 
 def finish(cfg: SynthesizeConfig, out_root: Path, run_report: dict) -> dict:
-    partial = out_root.parent / f".{out_root.name}.partial"
+    """Complete the output written to ``partial_path(out_root)``: report in, renamed, pushed if asked."""
+    partial = partial_path(out_root)
     write_json_atomic(partial / REPORT_NAME, run_report)
     os.replace(partial, out_root)
     write_json_atomic(cfg.work_dir / REPORT_NAME, run_report)
