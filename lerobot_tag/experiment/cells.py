@@ -16,6 +16,8 @@ from pathlib import Path
 
 from scipy.stats import binomtest
 
+from .provenance import check_one_checkpoint
+
 RATES = ("is_success", "wrong_object", "near_miss")
 Z95 = 1.959964
 
@@ -95,6 +97,8 @@ def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:
 
 
 def pool(cells: list[dict]) -> list[CellStats]:
+    """Cells pooled over training seeds; refuses a run whose cells of one setting come from different checkpoints."""
+    check_one_checkpoint(cells)
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for c in cells:
         groups[_cell_key(c)].append(c)

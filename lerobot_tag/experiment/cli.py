@@ -21,7 +21,7 @@ from pathlib import Path
 
 from lerobot.configs import parser
 
-from . import commands
+from . import commands, provenance
 from .plan import EvalPlan, TrainRun, parse_setting
 
 STAGES = ("record", "train", "eval", "report")
@@ -125,7 +125,9 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
             continue
         todo += [(run, ckpt, s, c) for s, c in cfg.eval.cells(run)
                  if not result_path(cfg, run, s.name, c.name).is_file()]
+    env = provenance.environment() if todo else {}  # the same for every cell of this stage
     for run, ckpt, setting, cell in tqdm(todo, desc="eval cells", unit="cell"):
+        source = provenance.collect(ckpt, out, env)  # hashed before the evaluation reads it
         eval_dir = out / "eval" / run.name / setting.name / cell.name
         t0 = time.time()
         info, episodes = commands.evaluate(
@@ -140,7 +142,7 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
             "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
             "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
             "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
-            "eval_s": round(time.time() - t0, 1), "machine": platform.machine(),
+            "eval_s": round(time.time() - t0, 1), "machine": platform.machine(), "provenance": source,
             "episodes": [{k: e[k] for k in ("episode_seed", "instruction", "steps", "is_success", "wrong_object",
                                             "near_miss", "process_score")} for e in episodes],
         })

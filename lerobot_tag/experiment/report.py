@@ -2,7 +2,9 @@
 
 Rates pool the episodes of every training seed of a cell and carry 95% Wilson intervals; the
 process score carries a normal-approximation interval. Nothing here is typed by hand: the paper
-comparison at the end is computed from the same numbers, so it says what they show.
+comparison at the end is computed from the same numbers, so it says what they show, and a Provenance
+table says which checkpoint and software each run's cells came from (pooling refuses a run whose
+cells of one setting came from different checkpoints).
 
     python -m lerobot_tag.experiment.report [results_dir] [docs/results.md] [docs/images]
 """
@@ -17,6 +19,7 @@ from pathlib import Path
 from .cells import RATES, CellStats, grid_settings_of, load_cells, matched_seeds, pool, settings_of
 from .claims import comparison, summary
 from .plan import parse_setting
+from .provenance import describe
 
 DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter_10k/results", "docs/results.md", "docs/images"
 DEFAULT_CONFIG = "experiments/tag_clutter_10k/config.yaml"
@@ -234,10 +237,38 @@ def _left_out_line(left_out: list[dict]) -> list[str]:
              f"{listed}."), ""]
 
 
+def provenance_section(cells: list[dict]) -> list[str]:
+    """Per training run, the checkpoint and software its pooled cells came from (each value with its
+    cell count when a run's cells differ)."""
+    runs: dict[str, list[dict]] = defaultdict(list)
+    for c in sorted(cells, key=lambda c: (-c["counterfactual_prob"], c["train_seed"])):
+        runs[c["run"]].append(describe(c))
+    if not runs:
+        return []
+    fields = list(next(iter(runs.values()))[0])
+    lines = ["### Provenance", "",
+             "What each run's cells were evaluated from: the checkpoint (sha256 of `model.safetensors`) and its "
+             "training config (sha256 of `train_config.json`), first 12 hex digits, and the software, commit, "
+             "CPU and torch threads of the evaluation. `unrecorded`: not captured when the cell was evaluated; "
+             "`backfilled`: credited afterwards (each cell's JSON says how that was checked).",
+             "", "| run | cells | " + " | ".join(fields) + " |", "|---" * (len(fields) + 2) + "|"]
+    for run, described in runs.items():
+        row = []
+        for f in fields:
+            counts: dict[str, int] = defaultdict(int)
+            for d in described:
+                counts[d[f]] += 1
+            row.append(next(iter(counts)) if len(counts) == 1 else ", ".join(f"{v} ({n})" for v, n in counts.items()))
+        lines.append(f"| {run} | {len(described)} | " + " | ".join(row) + " |")
+    return lines + [""]
+
+
 def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
            train_setting: str | None = "nominal", left_out: list[dict] | None = None,
-           results_dir: str = DEFAULT_RESULTS, config_path: str = DEFAULT_CONFIG, report_args: str = "") -> str:
-    """``images`` maps titles to paths relative to the page; ``report_args`` are this page's report arguments."""
+           results_dir: str = DEFAULT_RESULTS, config_path: str = DEFAULT_CONFIG, report_args: str = "",
+           provenance: list[str] | None = None) -> str:
+    """``images`` maps titles to paths relative to the page; ``report_args`` are this page's report arguments;
+    ``provenance`` is its ``provenance_section``."""
     n_cells = len(stats)
     lines = [
         "# Results: TAG on tag_clutter (tiny tag_pi0, CPU)",
@@ -264,6 +295,7 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
         f".venv/bin/lerobot-tag-experiment --config_path={config_path}",
         "```",
         "",
+        *(provenance or []),
     ]
     lines += settings_section(stats, train_setting)
     if config_text:
@@ -304,7 +336,7 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
     defaults = (Path(DEFAULT_RESULTS), Path(DEFAULT_DOCS), Path(DEFAULT_IMAGES))
     args = "" if (results_dir, docs_path, images_dir) == defaults else f" {results_dir} {docs_path} {images_dir}"
     text = render(stats, config_text, images, train_setting, left_out, results_dir=str(results_dir),
-                  config_path=str(config_path), report_args=args)
+                  config_path=str(config_path), report_args=args, provenance=provenance_section(cells))
     docs_path.parent.mkdir(parents=True, exist_ok=True)
     docs_path.write_text(text)
     print(f"wrote {docs_path} ({len(stats)} cells) and {len(images)} plots under {images_dir}")

@@ -1,6 +1,7 @@
 """The whole loop through the CLIs, small: record -> lerobot-train (cut short, then resumed) ->
 lerobot-eval cells -> report. The long runs of docs/results.md use the same commands."""
 
+import hashlib
 import json
 import os
 import subprocess
@@ -60,10 +61,20 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     assert cell["lerobot_eval"]["pc_success"] == pytest.approx(
         100 * sum(e["is_success"] for e in cell["episodes"]) / 2)
     assert len({e["episode_seed"] for e in cell["episodes"]}) == 2
+    # each cell names the checkpoint, training config and software it was evaluated with
+    ckpt = train_dir / "checkpoints" / "000004" / "pretrained_model"
+    source = cell["provenance"]
+    assert source["status"] == "recorded"
+    assert source["checkpoint"] == {"sha256": hashlib.sha256((ckpt / "model.safetensors").read_bytes()).hexdigest(),
+                                    "path": "train/prob0.5_seed7/checkpoints/000004/pretrained_model"}
+    assert source["train_config_sha256"] == hashlib.sha256((ckpt / "train_config.json").read_bytes()).hexdigest()
+    assert set(source["software"]) == {"lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag"}
+    assert all(source["software"].values()) and source["cpu"] and source["torch_threads"] >= 1
 
     report = (tmp_path / "docs" / "results.md").read_text()
     assert "### Guidance sweep: `nominal`" in report and "| `d6` |" in report
     assert (tmp_path / "docs" / "images" / "results_guidance_scale.png").is_file()
+    assert f"| prob0.5_seed7 | 6 | `{source['checkpoint']['sha256'][:12]}` |" in report
 
     # Nothing is redone on a rerun.
     third = run_experiment(tmp_path, "--train.steps=4", "--stages=[record,train,eval]")

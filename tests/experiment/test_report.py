@@ -20,8 +20,9 @@ def test_wilson_matches_known_values_and_stays_in_bounds():
         wilson(0, 0)
 
 
-def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=0.0, first=0):
-    """Episodes ``first`` .. ``first + rate * n`` succeed (so cells can succeed on different scenes)."""
+def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=0.0, first=0, provenance=None):
+    """Episodes ``first`` .. ``first + rate * n`` succeed (so cells can succeed on different scenes);
+    without ``provenance`` the cell is one from before it was recorded."""
     k_s, k_w = round(success_rate * n), round(wrong_rate * n)
     succ = (np.arange(n) >= first) & (np.arange(n) < first + k_s)
     wrong = ~succ & (np.arange(n) >= first + k_s) & (np.arange(n) < first + k_s + k_w)
@@ -34,7 +35,8 @@ def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({
         "run": run, "counterfactual_prob": prob, "train_seed": seed, "setting": {"name": setting},
-        "guidance_scale": scale, "uncond_mode": mode, "n_episodes": n, "episodes": episodes}))
+        "guidance_scale": scale, "uncond_mode": mode, "n_episodes": n, "episodes": episodes,
+        **({"provenance": provenance} if provenance else {})}))
 
 
 @pytest.fixture
