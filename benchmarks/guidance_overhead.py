@@ -161,6 +161,9 @@ def run_policy(policy_type: str, args, device: str) -> dict:
         "TAG background, first half": tag("background", interval=[0.5, 1.0]),
         "naive two-pass TAG": naive,
     }
+    if args.schedules:  # the other schedules of the results page's sweep (lerobot_tag.experiment.plan.INTERVALS)
+        cases["TAG background, second half"] = tag("background", interval=[0.0, 0.5])
+        cases["TAG background, middle"] = tag("background", interval=[0.25, 0.75])
     samples: dict[str, list[float]] = {name: [] for name in cases}
     round_medians: dict[str, list[float]] = {name: [] for name in cases}
     with torch.inference_mode():
@@ -201,6 +204,8 @@ def main() -> None:
     parser.add_argument("--camera-res", type=int, default=None, help="camera pixels (default: model resolution)")
     parser.add_argument("--chunk-size", type=int, default=None,
                         help="actions per chunk (default: the policy's, 50; the tag_clutter recipe uses 10)")
+    parser.add_argument("--schedules", action="store_true",
+                        help="also time the second-half and middle guidance intervals (the results page's sweep)")
     args = parser.parse_args()
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     info = machine()

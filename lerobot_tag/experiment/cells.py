@@ -47,6 +47,7 @@ class CellStats:
     # (training seed, episode seed, instruction) -> that episode's outcomes: every cell of a training
     # seed runs the same scenes with the same sampling noise, so two cells can be compared scene by scene.
     outcomes: dict[tuple, dict[str, bool]] = field(default_factory=dict)
+    guided_steps: str = "all"  # which denoising steps were guided (a plan.INTERVALS name)
 
     def rate(self, key: str) -> float:
         return self.counts[key] / self.n
@@ -75,9 +76,14 @@ def load_cells(results_dir: Path) -> list[dict]:
 
 
 def _cell_key(c: dict) -> tuple:
-    """(setting, training prob, scale, mode) of a result file; w = 1 has no mode."""
+    """(setting, training prob, scale, mode, guided steps) of a result file; w = 1 has no mode."""
     mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
-    return c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode
+    return c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode, c.get("interval", "all")
+
+
+def split_schedule_sweep(cells: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(the main plan's cells, the guidance-schedule sweep's own cells)."""
+    return [c for c in cells if not c.get("schedule_sweep")], [c for c in cells if c.get("schedule_sweep")]
 
 
 def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:
@@ -103,7 +109,7 @@ def pool(cells: list[dict]) -> list[CellStats]:
     for c in cells:
         groups[_cell_key(c)].append(c)
     out = []
-    for (setting, prob, scale, mode), group in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
+    for (setting, prob, scale, mode, interval), group in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
         episodes = [e for c in group for e in c["episodes"]]
         scores = [float(e["process_score"]) for e in episodes]
         n = len(episodes)
@@ -118,6 +124,7 @@ def pool(cells: list[dict]) -> list[CellStats]:
             process_mean=mean, process_half=Z95 * math.sqrt(var / n),
             outcomes={(c["train_seed"], e["episode_seed"], e["instruction"]): {k: bool(e[k]) for k in RATES}
                       for c in group for e in c["episodes"]},
+            guided_steps=interval,
         ))
     return out
 
@@ -136,8 +143,8 @@ def grid_settings_of(stats: list[CellStats]) -> list[str]:
 
 
 def _sort_key(key: tuple) -> tuple:
-    setting, prob, scale, mode = key
-    return (*_setting_order(setting), -prob, scale, mode or "")
+    setting, prob, scale, mode, interval = key
+    return (*_setting_order(setting), -prob, scale, mode or "", interval != "all", interval)
 
 
 def pct(s: CellStats, key: str) -> str:

@@ -140,6 +140,8 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
             "train_steps": cfg.train.steps, "setting": asdict(setting),
             "guidance_scale": cell.guidance_scale,
             "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
+            "guidance_interval": cell.interval_bounds,
+            "interval": cell.interval if cell.guidance_scale != 1 else "all", "schedule_sweep": cell.schedule,
             "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
             "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
             "eval_s": round(time.time() - t0, 1), "machine": platform.machine(), "provenance": source,

@@ -14,6 +14,9 @@ GUIDANCE_SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 8.0)
 UNCOND_MODES = ("background", "black", "erase", "gray_mask")
 # The env streams an uncond mode reads at evaluation time (black needs none).
 MODE_STREAMS = {"background": "background", "black": None, "erase": "erased", "gray_mask": "target_mask"}
+# Guidance schedules as flow-time intervals (pi0 integrates t from 1, noise, to 0): a step whose start time
+# t has t_lo < t <= t_hi is guided (--policy.guidance_interval); with 10 steps each half is 5 steps.
+INTERVALS = {"all": None, "first_half": (0.5, 1.0), "second_half": (0.0, 0.5), "middle": (0.25, 0.75)}
 
 
 @dataclass(frozen=True)
@@ -88,19 +91,38 @@ class TrainRun:
 
 @dataclass(frozen=True)
 class Cell:
-    """One evaluation: a guidance scale and an uncond mode (w = 1 has no uncond branch)."""
+    """One evaluation: a guidance scale, an uncond mode (w = 1 has no uncond branch) and the steps it
+    guides (an ``INTERVALS`` name; ``all`` is the paper's every step)."""
 
     guidance_scale: float
     uncond_mode: str
+    interval: str = "all"
+    # Evaluated for the guidance-schedule sweep only: the report keeps such cells out of the main tables,
+    # whose seed matching they would otherwise narrow (the sweep may run on fewer training seeds).
+    schedule: bool = False
+
+    def __post_init__(self):
+        if self.interval not in INTERVALS:
+            raise ValueError(f"Unknown guidance interval {self.interval!r}; use one of {list(INTERVALS)}.")
 
     @property
     def name(self) -> str:
         if self.guidance_scale == 1.0:
             return "w1"
-        return f"w{self.guidance_scale:g}_{self.uncond_mode}"
+        suffix = "" if self.interval == "all" else f"_{self.interval}"
+        return f"w{self.guidance_scale:g}_{self.uncond_mode}{suffix}"
+
+    @property
+    def interval_bounds(self) -> list[float] | None:
+        bounds = INTERVALS[self.interval]
+        return None if bounds is None or self.guidance_scale == 1.0 else list(bounds)
 
     def policy_args(self) -> list[str]:
-        return [f"--policy.guidance_scale={self.guidance_scale:g}", f"--policy.uncond_mode={self.uncond_mode}"]
+        args = [f"--policy.guidance_scale={self.guidance_scale:g}", f"--policy.uncond_mode={self.uncond_mode}"]
+        if self.interval_bounds is not None:
+            lo, hi = self.interval_bounds
+            args.append(f"--policy.guidance_interval=[{lo:g},{hi:g}]")
+        return args
 
     def env_stream_args(self, camera: str = "front") -> list[str]:
         stream = MODE_STREAMS[self.uncond_mode] if self.guidance_scale != 1.0 else None
@@ -126,7 +148,9 @@ class EvalPlan:
     The full (scale x mode) grid runs in ``grid_settings``; the other settings (the per-perturbation
     bars) run ``suite_scales`` with ``suite_mode`` only, which keeps the evaluation affordable on a CPU.
     Runs trained with ``counterfactual_prob=0`` (the baseline) are evaluated at w = 1 only unless
-    ``guide_baseline`` is set (guidance without calibration training).
+    ``guide_baseline`` is set (guidance without calibration training). ``interval_settings`` get the
+    guidance-schedule sweep: ``interval_scales`` x (every step and each of ``intervals``) in
+    ``interval_mode``, and w = 1.
     """
 
     grid_settings: list[str] = field(default_factory=lambda: ["nominal"])
@@ -136,6 +160,10 @@ class EvalPlan:
     suite_scales: list[float] = field(default_factory=lambda: [1.0, 1.25])
     suite_mode: str = "background"
     guide_baseline: bool = False
+    interval_settings: list[str] = field(default_factory=list)
+    interval_scales: list[float] = field(default_factory=lambda: [1.25, 2.0, 3.0])
+    intervals: list[str] = field(default_factory=lambda: ["first_half", "second_half", "middle"])
+    interval_mode: str = "background"
 
     def cells(self, run: TrainRun) -> list[tuple[Setting, Cell]]:
         out: list[tuple[Setting, Cell]] = []
@@ -146,6 +174,13 @@ class EvalPlan:
         for name in self.suite_settings:
             if name not in self.grid_settings:
                 out += [(parse_setting(name), c) for c in suite]
+        every = grid_cells([1.0, *self.interval_scales], [self.interval_mode])
+        schedules = [Cell(c.guidance_scale, c.uncond_mode, schedule=True) for c in every]
+        schedules += [Cell(c.guidance_scale, c.uncond_mode, i, schedule=True) for c in every
+                      if c.guidance_scale != 1.0 for i in self.intervals]
+        for name in self.interval_settings:
+            have = {c.name for s, c in out if s.name == name}
+            out += [(parse_setting(name), c) for c in schedules if c.name not in have]
         if run.counterfactual_prob == 0 and not self.guide_baseline:
             out = [(s, c) for s, c in out if c.guidance_scale == 1.0]
         return out

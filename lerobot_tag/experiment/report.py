@@ -16,10 +16,20 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from .cells import RATES, CellStats, grid_settings_of, load_cells, matched_seeds, pool, settings_of
+from .cells import (
+    RATES,
+    CellStats,
+    grid_settings_of,
+    load_cells,
+    matched_seeds,
+    pool,
+    settings_of,
+    split_schedule_sweep,
+)
 from .claims import comparison, summary
 from .plan import parse_setting
 from .provenance import describe
+from .schedules import schedule_costs, schedule_section
 
 DEFAULT_RESULTS, DEFAULT_DOCS, DEFAULT_IMAGES = "experiments/tag_clutter_10k/results", "docs/results.md", "docs/images"
 DEFAULT_CONFIG = "experiments/tag_clutter_10k/config.yaml"
@@ -266,7 +276,7 @@ def provenance_section(cells: list[dict]) -> list[str]:
 def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
            train_setting: str | None = "nominal", left_out: list[dict] | None = None,
            results_dir: str = DEFAULT_RESULTS, config_path: str = DEFAULT_CONFIG, report_args: str = "",
-           provenance: list[str] | None = None) -> str:
+           provenance: list[str] | None = None, schedules: list[str] | None = None) -> str:
     """``images`` maps titles to paths relative to the page; ``report_args`` are this page's report arguments;
     ``provenance`` is its ``provenance_section``."""
     n_cells = len(stats)
@@ -308,12 +318,14 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
     lines += sweep_ranking(stats)
     for title, path in images.items():
         lines += [f"![{title}]({path})", ""]
+    lines += schedules or []
     lines += ["## Against the paper's claims", ""] + comparison(stats)
     return "\n".join(lines) + "\n"
 
 
 def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_path: Path | None = None) -> str:
-    cells, left_out = matched_seeds(load_cells(results_dir))
+    main, sweep = split_schedule_sweep(load_cells(results_dir))
+    cells, left_out = matched_seeds(main)
     stats = pool(cells)
     config_path = config_path or results_dir.parent / "config.yaml"
     config_text = config_path.read_text() if config_path.is_file() else None
@@ -336,7 +348,8 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
     defaults = (Path(DEFAULT_RESULTS), Path(DEFAULT_DOCS), Path(DEFAULT_IMAGES))
     args = "" if (results_dir, docs_path, images_dir) == defaults else f" {results_dir} {docs_path} {images_dir}"
     text = render(stats, config_text, images, train_setting, left_out, results_dir=str(results_dir),
-                  config_path=str(config_path), report_args=args, provenance=provenance_section(cells))
+                  config_path=str(config_path), report_args=args, provenance=provenance_section(cells + sweep),
+                  schedules=schedule_section(main, sweep, schedule_costs()))
     docs_path.parent.mkdir(parents=True, exist_ok=True)
     docs_path.write_text(text)
     print(f"wrote {docs_path} ({len(stats)} cells) and {len(images)} plots under {images_dir}")
