@@ -7,6 +7,7 @@ Importing this package registers the LeRobot ``EnvConfig`` and one gymnasium id 
 from gymnasium.envs.registration import register, registry
 
 from .configs import GYM_NAMESPACE, TagClutterEnvConfig, gym_id
+from .libero import TagLiberoEnvConfig  # noqa: F401  (registers --env.type=tag_libero; imports no LIBERO)
 from .tasks import INSTRUCTION_WORDS, TASKS
 
 ENTRY_POINT = "lerobot_tag.envs.env:TagClutterEnv"

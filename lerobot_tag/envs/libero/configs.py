@@ -1,0 +1,102 @@
+"""LeRobot ``EnvConfig`` for ``--env.type=tag_libero``: LeRobot's ``libero`` config plus TAG's streams.
+
+A subclass, not a copy: suites, tasks, cameras, state, action space, env processors (the 180-degree
+flip of every ``observation.images.*`` key, so the streams are turned exactly like their camera) and
+the success signal are LeRobot's. Importing this module needs no LIBERO; the env module (which
+imports ``libero``) is loaded only by :meth:`TagLiberoEnvConfig.create_envs`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig, LiberoEnv
+from lerobot.utils.constants import OBS_IMAGES
+
+from ... import naming
+
+# LeRobot's LiberoEnv names its cameras through this mapping unless --env.camera_name_mapping says otherwise.
+DEFAULT_CAMERA_NAME_MAPPING = {"agentview_image": "image", "robot0_eye_in_hand_image": "image2"}
+STREAM_FLAGS = (
+    (naming.Stream.ERASED, "erased"),
+    (naming.Stream.BACKGROUND, "background"),
+    (naming.Stream.TARGET_MASK, "target_mask"),
+)
+
+
+@EnvConfig.register_subclass("tag_libero")
+@dataclass
+class TagLiberoEnvConfig(LiberoEnv):
+    """LeRobot's LIBERO env with exact counterfactual streams for ``stream_cameras``.
+
+    ``background``: every movable bddl object and the robot hidden (the pedestal and the fixtures stay),
+    rendered once per episode for a fixed camera, every step for a camera that moves. ``erased``: the
+    current frame with the task's goal objects hidden. ``target_mask``: their pixels (uint8 0/255, three
+    channels). ``stream_cameras`` are the policy-side camera names (``image`` is the agentview camera,
+    ``image2`` the wrist camera, under LeRobot's default mapping).
+    """
+
+    erased: bool = False
+    background: bool = False
+    target_mask: bool = False
+    stream_cameras: list[str] = field(default_factory=lambda: ["image"])
+
+    def __post_init__(self):
+        super().__post_init__()
+        unknown = [c for c in self.stream_cameras if c not in self.camera_names.values()]
+        if unknown or not self.stream_cameras:
+            raise ValueError(
+                f"stream_cameras={list(self.stream_cameras)} is invalid; use a non-empty subset of "
+                f"{list(self.camera_names.values())} (the names LeRobot gives the cameras of --env.camera_name)."
+            )
+        img = PolicyFeature(type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3))
+        for key in self.stream_keys:
+            self.features[f"pixels/{key}"] = img
+            self.features_map[f"pixels/{key}"] = f"{OBS_IMAGES}.{key}"
+
+    @property
+    def camera_names(self) -> dict[str, str]:
+        """Raw robosuite observation name -> the name LeRobot gives it, for the cameras of ``camera_name``."""
+        mapping = self.camera_name_mapping or DEFAULT_CAMERA_NAME_MAPPING
+        raw = [c.strip() for c in self.camera_name.split(",") if c.strip()]
+        return {c: mapping.get(c, c) for c in raw}
+
+    @property
+    def enabled_streams(self) -> list[naming.Stream]:
+        return [s for s, flag in STREAM_FLAGS if getattr(self, flag)]
+
+    @property
+    def stream_keys(self) -> list[str]:
+        """Keys the streams add to ``obs['pixels']``: each enabled stream of each stream camera."""
+        return [naming.stream_key(c, s) for c in self.stream_cameras for s in self.enabled_streams]
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            **super().gym_kwargs,
+            "erased": self.erased,
+            "background": self.background,
+            "target_mask": self.target_mask,
+            "stream_cameras": tuple(self.stream_cameras),
+        }
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        from lerobot.envs.configs import _make_vec_env_cls
+
+        from .factory import create_tag_libero_envs  # imports libero
+
+        if self.task is None:
+            raise ValueError("tag_libero needs a suite; pass e.g. --env.task=libero_10.")
+        return create_tag_libero_envs(
+            task=self.task,
+            n_envs=n_envs,
+            camera_name=self.camera_name,
+            init_states=self.init_states,
+            gym_kwargs=self.gym_kwargs,
+            env_cls=_make_vec_env_cls(use_async_envs, n_envs),
+            control_mode=self.control_mode,
+            episode_length=self.episode_length,
+            camera_name_mapping=self.camera_name_mapping,
+            is_libero_plus=self.is_libero_plus,
+        )

@@ -1,0 +1,153 @@
+"""``TagLiberoEnv``: LeRobot's ``LiberoEnv`` plus exact ``_background``, ``_erased`` and ``_target_mask``.
+
+Everything LeRobot's env does (task, init states, settle steps, control mode, success, the observation
+layout) is inherited; the streams are added to ``obs['pixels']`` beside their camera, in the camera's raw
+orientation, so LeRobot's ``LiberoProcessorStep`` turns them exactly like the camera.
+
+Same physics state: robosuite's camera sensor samples on a timer inside the control step's substeps
+(which substep drifts with floating-point time), so its image is not always the state at the end of the
+step. For a camera with streams, this env switches that sensor off and renders the camera itself at
+the end of the step, from the same ``MjData`` as its streams; the render count stays one per camera
+plus one per stream (the background of a fixed camera once per episode).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from lerobot.envs.libero import LiberoEnv
+
+from ... import naming
+from .configs import DEFAULT_CAMERA_NAME_MAPPING
+from .init_states import load_init_states
+from .scene import SceneRenderer, goal_targets, object_geoms, robot_geoms
+
+IMAGE_SUFFIX = "_image"  # robosuite names a camera's observation <camera>_image
+
+
+class TagLiberoEnv(LiberoEnv):
+    def __init__(
+        self,
+        task_suite: Any,
+        task_id: int,
+        task_suite_name: str,
+        *,
+        erased: bool = False,
+        background: bool = False,
+        target_mask: bool = False,
+        stream_cameras: tuple[str, ...] | list[str] = ("image",),
+        init_states: bool = True,
+        hard_reset: bool = True,
+        **kwargs: Any,
+    ):
+        if not hard_reset and not init_states:
+            raise ValueError("hard_reset=False requires init_states=True")
+        # LeRobot's loader expects torch-pickled ``.pruned_init`` files; load ours after (either format).
+        super().__init__(task_suite, task_id, task_suite_name, init_states=False, hard_reset=True, **kwargs)
+        self.init_states, self.hard_reset = init_states, hard_reset
+        if init_states:
+            self._init_states = load_init_states(task_suite, task_id, self.is_libero_plus)
+
+        self.streams = {
+            naming.Stream.BACKGROUND: background,
+            naming.Stream.ERASED: erased,
+            naming.Stream.TARGET_MASK: target_mask,
+        }
+        mapping = self.camera_name_mapping or DEFAULT_CAMERA_NAME_MAPPING
+        named = {mapping.get(raw, raw): raw for raw in self.camera_name}
+        missing = sorted(set(stream_cameras) - set(named))
+        if missing:
+            raise ValueError(f"stream_cameras {missing} are not cameras of this env; choose among {list(named)}.")
+        enabled = [s for s in naming.Stream if self.streams[s]]
+        self.stream_keys = [naming.stream_key(cam, s) for cam in named if cam in stream_cameras for s in enabled]
+        # LeRobot camera name -> robosuite observation name, for the cameras this env renders itself
+        self.stream_cameras = {cam: raw for cam, raw in named.items() if cam in stream_cameras and self.stream_keys}
+        box = spaces.Box(0, 255, shape=(self.observation_height, self.observation_width, 3), dtype=np.uint8)
+        pixels = dict(self.observation_space["pixels"].spaces) | {k: box for k in self.stream_keys}
+        self.observation_space = spaces.Dict({**self.observation_space.spaces, "pixels": spaces.Dict(pixels)})
+
+        self._scene: SceneRenderer | None = None
+        self._background: dict[str, np.ndarray] = {}
+        self._hidden: dict[naming.Stream, np.ndarray] = {}
+        self.target_names: list[str] = []
+
+    # ------------------------------------------------------------------ scene
+    def _ensure_env(self) -> None:
+        if self._env is not None:
+            return
+        super()._ensure_env()
+        from robosuite import macros
+        from robosuite.utils.mjcf_utils import IMAGE_CONVENTION_MAPPING
+
+        inner = self._env.env
+        flip = IMAGE_CONVENTION_MAPPING[macros.IMAGE_CONVENTION] == -1
+        self._scene = SceneRenderer(inner, self.observation_width, self.observation_height, flip_rows=flip)
+        for raw in self.stream_cameras.values():  # rendered by _format_raw_obs instead (observables survive resets)
+            inner.modify_observable(observable_name=raw, attribute="enabled", modifier=False)
+
+    def _find_geoms(self) -> None:
+        """Geom sets of the current model (a hard reset rebuilds it, so this runs at every reset)."""
+        inner = self._env.env
+        model = self._scene.model
+
+        def geoms(names) -> list[np.ndarray]:
+            return [object_geoms(model, inner.obj_body_id[name]) for name in names]
+
+        robot_root = model.body(inner.robots[0].robot_model.root_body).id
+        self.target_names = goal_targets(inner.parsed_problem["goal_state"], inner.objects_dict, inner.fixtures_dict)
+        target = np.concatenate([np.zeros(0, dtype=int), *geoms(self.target_names)])
+        self._hidden = {
+            naming.Stream.BACKGROUND: np.concatenate([*geoms(inner.objects_dict), robot_geoms(model, robot_root)]),
+            naming.Stream.ERASED: target,
+            naming.Stream.TARGET_MASK: target,
+        }
+
+    def camera(self, cam: str) -> str:
+        """robosuite's camera name for a LeRobot camera name (``image`` -> ``agentview``)."""
+        return self.stream_cameras[cam].removesuffix(IMAGE_SUFFIX)
+
+    def hidden_geoms(self, stream: naming.Stream) -> np.ndarray:
+        """The geoms ``stream`` hides (background: the bddl objects and the robot; erased: the targets) or,
+        for the mask, shows."""
+        return self._hidden[stream]
+
+    def _moving(self, cam: str) -> bool:
+        """Whether the camera hangs on a body other than the world (the wrist camera): its background moves."""
+        model = self._scene.model
+        return bool(model.cam_bodyid[model.camera(self.camera(cam)).id] != 0)
+
+    def _format_raw_obs(self, raw_obs):
+        if self.stream_cameras:
+            rendered = {raw: self._scene.rgb(self.camera(cam)) for cam, raw in self.stream_cameras.items()}
+            raw_obs = dict(raw_obs) | rendered
+        return super()._format_raw_obs(raw_obs)
+
+    def _add_streams(self, pixels: dict[str, np.ndarray], new_episode: bool) -> None:
+        scene = self._scene
+        for cam in self.stream_cameras:
+            view = self.camera(cam)
+            if self.streams[naming.Stream.BACKGROUND]:
+                if new_episode or self._moving(cam):
+                    self._background[cam] = scene.rgb(view, self._hidden[naming.Stream.BACKGROUND])
+                pixels[naming.background_key(cam)] = self._background[cam].copy()
+            if self.streams[naming.Stream.ERASED]:
+                pixels[naming.erased_key(cam)] = scene.rgb(view, self._hidden[naming.Stream.ERASED])
+            if self.streams[naming.Stream.TARGET_MASK]:
+                pixels[naming.target_mask_key(cam)] = scene.mask(view, self._hidden[naming.Stream.TARGET_MASK])
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, seed=None, **kwargs):
+        observation, info = super().reset(seed=seed, **kwargs)
+        self._find_geoms()
+        if self.stream_keys:
+            self._add_streams(observation["pixels"], new_episode=True)
+        return observation, info
+
+    def step(self, action: np.ndarray):
+        observation, reward, terminated, truncated, info = super().step(action)
+        if self.stream_keys:
+            self._add_streams(observation["pixels"], new_episode=False)
+        return observation, reward, terminated, truncated, info
