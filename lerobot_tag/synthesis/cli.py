@@ -14,12 +14,16 @@ Without an executor, ``--num_shards=N --shard_index=i`` runs one shard by hand, 
 
 import json
 import logging
+import os
 import sys
 
 from lerobot.configs import parser
 
+from .cli_help import format_help
 from .config import SynthesizeConfig
 from .runner import run
+
+USAGE = "%(prog)s --dataset.repo_id=ID [--dataset.root=DIR] --output.root=DIR [--cameras=front] [--option=value ...]"
 
 
 @parser.wrap()
@@ -46,8 +50,19 @@ def executor_shorthand(args: list[str]) -> list[str]:
     return [f"--executor.type={a.split('=', 1)[1]}" if a.startswith("--executor=") else a for a in args]
 
 
+def print_help(args: list[str]) -> None:
+    """Each option once, with its default (see ``cli_help``; LeRobot's own help lists neither)."""
+    description = __doc__.split("\n\n")[0].strip("`").replace("``", "")
+    print(format_help(SynthesizeConfig, "lerobot-tag-synthesize", args, usage=USAGE, description=description,
+                      epilog="Full guide: docs/synthesis.md."))
+
+
 def main() -> None:
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints a banner per video at its default level
     sys.argv[1:] = executor_shorthand(sys.argv[1:])
+    if "-h" in sys.argv[1:] or "--help" in sys.argv[1:]:
+        print_help(sys.argv[1:])
+        return
     synthesize()
 
 

@@ -63,3 +63,16 @@ class Verifier(Protocol):
 
     def verify_background(self, image: np.ndarray, objects: list[str]) -> Verdict:
         """Fails when any of ``objects`` (robot included) is still visible or the scene is destroyed."""
+
+
+class NotLoaded:
+    """Stands in for a stage this run's settings never call (``--masks=dataset --streams=erased`` needs no
+    detector or tracker; without verification, no VLM either), so its weights are never loaded."""
+
+    def __init__(self, stage: str):
+        self.stage = stage
+
+    def _fail(self, *args, **kwargs):
+        raise RuntimeError(f"the {self.stage} stage was called although this run's settings left it unloaded")
+
+    describe_target = list_foreground = detect = track = _fail

@@ -12,11 +12,12 @@ from .detect import INITIAL_THRESHOLD, MAX_AREA_FRACTION, THRESHOLD_STEP
 MODES = ("erase", "gray_mask", "black_mask")
 STREAMS = ("erased", "background")
 STREAM_STORAGES = ("feature", "sidecar")
+MASK_SOURCES = ("detect", "dataset")
 
 
 @dataclass
 class DatasetSpec:
-    repo_id: str = ""
+    repo_id: str = ""  # required; any name works for a local --dataset.root
     # Local dataset directory. Without it the dataset is fetched from the hub into HF_LEROBOT_HOME.
     root: str | None = None
     # Source episode indices to process (default: all). Sharding applies on top of this list.
@@ -25,12 +26,12 @@ class DatasetSpec:
 
 @dataclass
 class OutputSpec:
-    root: str = ""
+    root: str = ""  # required: the directory of the new dataset (must not exist yet)
     repo_id: str | None = None  # default: "<dataset.repo_id>_tag"
     # Per-episode results and reports live here until the output is assembled; default "<root>.work".
     work_dir: str | None = None
-    push_to_hub: bool = False
-    private: bool = False
+    push_to_hub: bool = False  # push the finished dataset under --output.repo_id
+    private: bool = False  # with --output.push_to_hub: a private hub repository
     # "feature": the streams are LeRobot features (the camera's dtype; masks as images), as merging
     # shards needs. "sidecar": they go to the dataset's counterfactual frame store, which training
     # reads only for the swapped samples (what lerobot-tag-sidecar makes of a merged dataset).
@@ -41,25 +42,26 @@ class OutputSpec:
 class ModelsConfig:
     """Hub ids (public defaults, for a machine with internet and a GPU) or local directories."""
 
-    vlm: str = "Qwen/Qwen3-VL-8B-Instruct"
-    detector: str = "IDEA-Research/grounding-dino-base"
-    tracker: str = "facebook/sam2.1-hiera-large"
+    vlm: str = "Qwen/Qwen3-VL-8B-Instruct"  # target parsing, object listing, verification
+    detector: str = "IDEA-Research/grounding-dino-base"  # boxes for the target / the movable objects
+    tracker: str = "facebook/sam2.1-hiera-large"  # SAM 2 video masks from those boxes
 
 
 @dataclass
 class DetectionConfig:
-    initial_threshold: float = INITIAL_THRESHOLD
-    threshold_step: float = THRESHOLD_STEP
-    text_threshold: float = 0.25
+    initial_threshold: float = INITIAL_THRESHOLD  # box threshold of the first attempt
+    threshold_step: float = THRESHOLD_STEP  # added to the box threshold at each retry
+    text_threshold: float = 0.25  # Grounding DINO's phrase threshold
+    # An attempt whose boxes cover more of the frame than this is rejected and retried (the paper's rule).
     max_area_fraction: float = MAX_AREA_FRACTION
     # The background variant boxes every movable object and the robot arm; the paper applies the same
-    # 15% rule, which a large arm in a close-up camera may exceed. Raise this for such cameras.
+    # rule (0.15 of the frame), which a large arm in a close-up camera may exceed. Raise this for such cameras.
     background_max_area_fraction: float = MAX_AREA_FRACTION
     # Frame whose boxes prompt the tracker (tracked forward and, when > 0, backward). -1: detect on
     # ``prompt_candidates`` evenly spread frames and prompt on the one with the most confident box
     # (for targets hidden or out of view at the start).
     prompt_frame: int = 0
-    prompt_candidates: int = 4
+    prompt_candidates: int = 4  # with --detection.prompt_frame=-1: frames to detect on
     # Track at most this many boxes, the highest-scoring ones (0: all of them, as in the paper).
     # Tracking cost grows with the number of objects; area rejection still uses every box.
     max_boxes: int = 0
@@ -70,20 +72,20 @@ class ParseConfig:
     num_frames: int = 4  # frames sampled from the second half of the episode
     cache_path: str | None = None  # JSON instruction cache; default "<work_dir>/instruction_cache.json"
     max_objects: int = 10  # background variant: at most this many listed objects
-    max_new_tokens: int = 64
+    max_new_tokens: int = 64  # the VLM's answer length for parsing and listing
 
 
 @dataclass
 class InpaintConfig:
     backend: str = "telea"  # telea | ns | minimax_remover (optional external install) | registered names
     radius: int = 3  # OpenCV inpainting radius in pixels
-    minimax_weights: str = ""
+    minimax_weights: str = ""  # minimax_remover: directory with its vae/, transformer/, scheduler/
 
 
 @dataclass
 class VerifyConfig:
-    enabled: bool = True
-    num_frames: int = 4
+    enabled: bool = True  # false: accept every attempt (recorded as unverified); no VLM needed for it
+    num_frames: int = 4  # inpainted frames the VLM checks, spread over the episode
 
 
 @dataclass
@@ -140,12 +142,17 @@ class SynthesizeConfig:
     cameras: str = ""
     # erase: inpaint the target; gray_mask / black_mask: fill the target mask (the paper's ablations).
     mode: str = "erase"
-    streams: str = "erased,background"
-    max_attempts: int = 3
-    dilation_kernel: int = 5
-    num_shards: int = 1
-    shard_index: int = 0
-    device: str = "auto"
+    streams: str = "erased,background"  # comma-separated subset of erased,background
+    # Where the erased stream's target masks come from. detect: parse the instruction, detect and track the
+    # target (the models). dataset: the source's <cam>_target_mask stream (a feature or the frame store), for
+    # simulated data or your own masks; dilated, inpainted and verified as usual, one attempt per episode.
+    masks: str = "detect"
+    max_attempts: int = 3  # detection thresholds tried per stream before the episode is dropped
+    dilation_kernel: int = 5  # square kernel dilating every mask (tracked or from the dataset); 1: none
+    num_shards: int = 1  # split the episodes into this many contiguous shards
+    shard_index: int = 0  # the shard this run processes (by hand; an executor runs them all)
+    device: str = "auto"  # auto: CUDA when available, else cpu
+    # local | slurm: run every shard as a datatrove pipeline and merge them. Unset: this one shard, here.
     executor: ExecutorConfig | None = None
 
     def __post_init__(self):
@@ -158,6 +165,13 @@ class SynthesizeConfig:
             )
         if self.mode not in MODES:
             problems.append(f"--mode={self.mode!r}: choose one of {list(MODES)}.")
+        if self.masks not in MASK_SOURCES:
+            problems.append(f"--masks={self.masks!r}: choose one of {list(MASK_SOURCES)}.")
+        elif self.masks == "dataset" and "erased" not in self.stream_list:
+            problems.append(
+                "--masks=dataset gives the target masks of the erased stream; add erased to --streams "
+                "(the background stream's masks always come from the models)."
+            )
         bad = [s for s in self.stream_list if s not in STREAMS]
         if bad or not self.stream_list:
             problems.append(f"--streams={self.streams!r}: a comma-separated subset of {list(STREAMS)}.")
@@ -253,4 +267,6 @@ class SynthesizeConfig:
         d["parse"].pop("cache_path", None)
         d.pop("device", None)
         d.pop("executor", None)  # where the shards run does not change what they produce
+        if d["masks"] == "detect":
+            d.pop("masks")  # the default, left out so that work dirs of earlier versions still resume
         return d

@@ -30,7 +30,7 @@ from datatrove.executor import LocalPipelineExecutor
 from datatrove.executor.slurm import SlurmPipelineExecutor
 from datatrove.pipeline.base import PipelineStep
 
-from . import runner
+from . import runner, source_masks
 from .config import LocalExecutorConfig, SlurmExecutorConfig, SynthesizeConfig
 from .shard_merge import merge_shards, shard_config
 
@@ -222,6 +222,11 @@ def run_distributed(cfg: SynthesizeConfig) -> dict | None:
             f"--output.root={out_root} already exists and is not a finished run of these settings. "
             "Choose a new directory or delete it."
         )
+    if cfg.masks == "dataset" and cfg.dataset.root:  # a dataset without the masks fails here, not in each task
+        from lerobot_tag.datasets import episode_io
+
+        source = episode_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
+        source_masks.locate(source, episode_io.resolve_cameras(cfg.camera_list, source))
     cfg.work_dir.mkdir(parents=True, exist_ok=True)
     runner.check_or_write_fingerprint(cfg.work_dir, fingerprint)
     ex = cfg.executor

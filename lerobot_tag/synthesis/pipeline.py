@@ -5,6 +5,9 @@ cover more than ``max_area_fraction`` of the frame (area rejection) or when the 
 inpainted result; the next attempt then runs with the stricter threshold. After ``max_attempts``
 failures the stream fails and the episode is dropped. When nothing is detected at all, the loop stops
 early: a higher threshold can only keep fewer boxes, so retrying cannot help.
+
+With target masks given (``--masks=dataset``) the erased stream skips detection and tracking: the masks
+are dilated, inpainted and verified once; a rejected result is not retried, since nothing would change.
 """
 
 from __future__ import annotations
@@ -142,11 +145,7 @@ class CounterfactualSynthesizer:
             masks = mask_ops.dilate(raw, self.settings.dilation_kernel)
             att.mask_area_fraction = round(mask_ops.area_fraction(masks), 6)
             out = self._timed("inpaint", t, inpainter.inpaint, frames, masks)
-            verdict = (
-                self._timed("verify", 1, verify, out)
-                if getattr(self.verifier, "enabled", True)
-                else verify(out)
-            )
+            verdict = self._check(verify, out)
             att.verdict = asdict(verdict)
             if verdict.passed:
                 att.outcome = "accepted"
@@ -156,6 +155,13 @@ class CounterfactualSynthesizer:
         last = record.attempts[-1].outcome if record.attempts else "no attempts"
         record.failure = f"all {len(record.attempts)} attempts failed (last: {last})"
         return StreamResult(record)
+
+    @property
+    def verifies(self) -> bool:
+        return getattr(self.verifier, "enabled", True)
+
+    def _check(self, verify: Callable[[np.ndarray], Verdict], out: np.ndarray) -> Verdict:
+        return self._timed("verify", 1, verify, out) if self.verifies else verify(out)
 
     def _detect_best(self, frames, candidates, phrases, threshold):
         """Detections on each candidate frame; the frame whose best box scores highest prompts the
@@ -179,6 +185,24 @@ class CounterfactualSynthesizer:
             lambda out: self.verifier.verify_erased(list(out), target),
         )
 
+    def erase_with_masks(self, camera: str, frames: np.ndarray, masks: np.ndarray, target: str) -> StreamResult:
+        """The erased stream from given target masks (``--masks=dataset``): one attempt, no detection."""
+        record = StreamRecord(camera=camera, stream="erased", prompts=[target] if target else [],
+                              mask_source="dataset")
+        att = AttemptRecord(attempt=1, threshold=None, prompt="")
+        record.attempts.append(att)
+        masks = mask_ops.dilate(masks, self.settings.dilation_kernel)
+        att.mask_area_fraction = round(mask_ops.area_fraction(masks), 6)
+        out = self._timed("inpaint", len(frames), self.inpainter.inpaint, frames, masks)
+        verdict = self._check(lambda o: self.verifier.verify_erased(list(o), target), out)
+        att.verdict = asdict(verdict)
+        if verdict.passed:
+            att.outcome, record.ok = "accepted", True
+            return StreamResult(record, frames=out, masks=masks)
+        att.outcome = "verification_failed"
+        record.failure = "the verifier rejected the frames inpainted from the dataset's masks (not retried: same masks)"
+        return StreamResult(record)
+
     def background(self, camera: str, frame0: np.ndarray) -> StreamResult:
         objects = with_robot(self._timed("parse", 1, self.parser.list_foreground, frame0))
         return self._attempts(
@@ -198,14 +222,18 @@ class CounterfactualSynthesizer:
         task: str,
         frames_by_camera: dict[str, np.ndarray],
         streams: tuple[str, ...] = ("erased", "background"),
+        target_masks: dict[str, np.ndarray] | None = None,
     ) -> EpisodeResult:
-        """Every requested stream of every camera must succeed, else the episode is dropped."""
+        """Every requested stream of every camera must succeed, else the episode is dropped.
+
+        ``target_masks`` (camera -> boolean (T, H, W), undilated) replace detection and tracking for the
+        erased stream; the target is then parsed only when the verifier needs its description."""
         cams = list(frames_by_camera)
         num_frames = len(frames_by_camera[cams[0]])
         report = EpisodeReport(episode_index=episode_index, num_frames=num_frames, task=task)
         result = EpisodeResult(report)
         t0 = time.perf_counter()
-        if "erased" in streams:
+        if "erased" in streams and (target_masks is None or self.verifies):
             target, from_cache = self.target_description(task, frames_by_camera[cams[0]])
             report.target_description, report.description_from_cache = target, from_cache
             if not target:
@@ -214,7 +242,11 @@ class CounterfactualSynthesizer:
         for cam in cams:
             frames = frames_by_camera[cam]
             if "erased" in streams:
-                res = self.erase(cam, frames, report.target_description)
+                res = (
+                    self.erase(cam, frames, report.target_description)
+                    if target_masks is None
+                    else self.erase_with_masks(cam, frames, target_masks[cam], report.target_description)
+                )
                 report.streams.append(res.record)
                 if not res.record.ok:
                     report.drop_reason = f"{cam} erased: {res.record.failure}"

@@ -44,7 +44,7 @@ class Verdict:
 @dataclass
 class AttemptRecord:
     attempt: int
-    threshold: float
+    threshold: float | None  # None: masks given (--masks=dataset), nothing detected
     prompt: str
     prompt_frame: int = 0  # the frame whose boxes prompted the tracker
     num_boxes: int = 0
@@ -61,6 +61,7 @@ class StreamRecord:
     camera: str
     stream: str
     prompts: list[str] = field(default_factory=list)
+    mask_source: str = "detect"  # "dataset": the source's _target_mask stream (--masks=dataset)
     attempts: list[AttemptRecord] = field(default_factory=list)
     ok: bool = False
     failure: str = ""

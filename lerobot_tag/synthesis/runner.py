@@ -33,6 +33,8 @@ from lerobot_tag import naming
 from lerobot_tag.datasets import episode_io, frame_store
 
 from . import masks as mask_ops
+from . import source_masks
+from .components import NotLoaded
 from .config import SynthesizeConfig
 from .parse import InstructionCache
 from .pipeline import CounterfactualSynthesizer, EpisodeResult, PipelineSettings
@@ -48,7 +50,9 @@ def shard_episodes(episodes: list[int], num_shards: int, shard_index: int) -> li
 
 
 def build_synthesizer(cfg: SynthesizeConfig, cache: InstructionCache) -> CounterfactualSynthesizer:
-    """The real components, loaded from ``cfg.models`` (hub ids or local paths)."""
+    """The real components, loaded from ``cfg.models`` (hub ids or local paths); only those the settings
+    use: ``--masks=dataset`` tracks nothing unless the background stream is asked for, and without
+    verification it needs no VLM either."""
     from .detect import GroundingDinoDetector
     from .inpaint import make_inpainter
     from .loading import resolve_device
@@ -58,16 +62,23 @@ def build_synthesizer(cfg: SynthesizeConfig, cache: InstructionCache) -> Counter
     from .vlm import QwenVLM
 
     device = resolve_device(cfg.device)
-    vlm = QwenVLM(cfg.models.vlm, device=device, max_new_tokens=cfg.parse.max_new_tokens)
+    tracks = cfg.masks == "detect" or "background" in cfg.stream_list
+    vlm = (
+        QwenVLM(cfg.models.vlm, device=device, max_new_tokens=cfg.parse.max_new_tokens)
+        if tracks or cfg.verify.enabled
+        else None
+    )
     options = {"radius": cfg.inpaint.radius, "minimax_weights": cfg.inpaint.minimax_weights, "device": device}
     inpainter = make_inpainter(cfg.inpaint.backend, **options)
     erase_inpainter = inpainter if cfg.mode == "erase" else make_inpainter(cfg.mode, **options)
     return CounterfactualSynthesizer(
-        parser=VLMTargetParser(vlm, max_objects=cfg.parse.max_objects),
+        parser=VLMTargetParser(vlm, max_objects=cfg.parse.max_objects) if vlm else NotLoaded("target parsing"),
         detector=GroundingDinoDetector(
             cfg.models.detector, device=device, text_threshold=cfg.detection.text_threshold
-        ),
-        tracker=Sam2VideoTracker(cfg.models.tracker, device=device),
+        )
+        if tracks
+        else NotLoaded("detection"),
+        tracker=Sam2VideoTracker(cfg.models.tracker, device=device) if tracks else NotLoaded("tracking"),
         inpainter=erase_inpainter,
         background_inpainter=inpainter,
         verifier=VLMVerifier(vlm, cfg.verify.num_frames) if cfg.verify.enabled else AcceptAllVerifier(),
@@ -242,6 +253,7 @@ def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
             f"--dataset.episodes {bad} out of range: the dataset has {source.meta.total_episodes}."
         )
     episodes = shard_episodes(requested, cfg.num_shards, cfg.shard_index)
+    mask_where = source_masks.locate(source, cameras) if cfg.masks == "dataset" else {}
     pending = [e for e in episodes if not work.is_done(e)]
     log.info(
         "shard %d/%d: %d episodes, %d already finished",
@@ -261,7 +273,10 @@ def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
     for ep in tqdm(pending, desc=f"{shard}synthesizing episodes", unit="ep"):
         items = episode_io.read_episode(source, ep)
         frames = {cam: episode_io.camera_frames(items, cam) for cam in cameras}
-        result = synthesizer.run_episode(ep, items[0]["task"], frames, streams)
+        given = {}
+        if mask_where:
+            given["target_masks"] = {cam: source_masks.read(source, ep, items, cam, mask_where[cam]) for cam in cameras}
+        result = synthesizer.run_episode(ep, items[0]["task"], frames, streams, **given)
         work.save(result)
     synth_seconds = time.perf_counter() - t0
 

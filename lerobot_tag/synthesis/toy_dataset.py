@@ -26,7 +26,8 @@ def _table(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def render_episode(num_frames: int, height: int, width: int, seed: int, target: str = "red"):
-    """(frames, erased, masks) for one episode; masks are boolean (T, H, W)."""
+    """(frames, erased, masks) for one episode; masks are boolean (T, H, W). The exact background (no arm,
+    no blocks) is the bare table: ``background(height, width, seed)``."""
     rng = np.random.default_rng(seed)
     table = _table(height, width, rng)
     s = max(4, height // 8)
@@ -53,6 +54,11 @@ def render_episode(num_frames: int, height: int, width: int, seed: int, target: 
     return np.stack(frames), np.stack(erased), np.stack(masks)
 
 
+def background(height: int, width: int, seed: int) -> np.ndarray:
+    """The episode's scene with the arm and every block removed (the table ``render_episode`` drew on)."""
+    return _table(height, width, np.random.default_rng(seed))
+
+
 def write_toy_dataset(
     root: str | Path,
     repo_id: str = "local/toy_tag",
@@ -64,8 +70,10 @@ def write_toy_dataset(
     with_ground_truth: bool = True,
     wrist: bool = False,
     fps: int = 10,
+    with_background: bool = False,
 ):
-    """Write the dataset with LeRobot's own writer; ``with_ground_truth`` adds exact ``_erased``/``_target_mask``."""
+    """Write the dataset with LeRobot's own writer; ``with_ground_truth`` adds exact ``_erased``/``_target_mask``
+    (and, with ``with_background``, ``_background``)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from .masks import to_mask_image
@@ -83,11 +91,14 @@ def write_toy_dataset(
     if with_ground_truth:
         features[naming.erased_key(cam)] = dict(img)
         features[naming.target_mask_key(cam)] = dict(img)
+        if with_background:
+            features[naming.background_key(cam)] = dict(img)
     ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features, root=root, use_videos=use_videos)
     targets = list(COLORS)
     for ep in range(num_episodes):
         target = targets[ep % 2]
         frames, erased, masks = render_episode(num_frames, height, width, seed=ep, target=target)
+        bg = background(height, width, seed=ep)
         for t in range(num_frames):
             frame = {
                 cam: frames[t],
@@ -100,6 +111,8 @@ def write_toy_dataset(
             if with_ground_truth:
                 frame[naming.erased_key(cam)] = erased[t]
                 frame[naming.target_mask_key(cam)] = to_mask_image(masks[t])
+                if with_background:
+                    frame[naming.background_key(cam)] = bg
             ds.add_frame(frame)
         ds.save_episode()
     ds.finalize()
