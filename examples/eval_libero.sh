@@ -1,12 +1,56 @@
 #!/usr/bin/env bash
-# Evaluate a tag_pi0 checkpoint on LeRobot's LIBERO env (pip install 'lerobot[libero]'), GPU.
+# The paper's LIBERO protocol with --env.type=tag_libero (docs/libero.md), GPU: lerobot/pi05_libero as
+# tag_pi05, then per suite the baseline, TAG-bg and TAG-black, and the guidance-scale and uncond-source
+# sweeps; 50 episodes per task. Needs LIBERO (lerobot[libero], or .venv-libero from scripts/setup_libero.sh).
 set -euo pipefail
-POLICY=${POLICY:-me/my_tag_pi0}
-# LIBERO names its cameras image (agentview) and image2 (wrist): guide only the agentview camera.
-# LIBERO observations carry no background stream: use black, or give a background image file with
-#   --policy.uncond_mode=background --policy.background_images='{"image": "/path/to/libero_bg.png"}'
-for W in 1.0 1.25 1.5; do
-  lerobot-eval --policy.path="$POLICY" --env.type=libero --env.task=libero_spatial \
-    --policy.guided_cameras="[image]" --policy.uncond_mode=black --policy.guidance_scale=$W \
-    --eval.n_episodes=50 --eval.batch_size=10 --output_dir="outputs/eval/libero_w$W"
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+CKPT=${CKPT:-checkpoints/tag_pi05_libero}
+OUT=${OUT:-outputs/libero}
+SUITES=${SUITES:-"libero_spatial libero_object libero_goal libero_10"}
+N=${N:-50}  # episodes per task
+
+# 1. Convert, keeping pi05_libero's normalization stats (the convert command writes processors without them).
+if [ ! -f "$CKPT/model.safetensors" ]; then
+  CKPT="$CKPT" python - <<'PY'
+import os
+
+from lerobot.processor import PolicyProcessorPipeline
+from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Policy
+from lerobot_tag.policies.tag_pi05.processor_tag_pi05 import make_tag_pi05_pre_post_processors
+
+src, out = "lerobot/pi05_libero", os.environ["CKPT"]
+base = PolicyProcessorPipeline.from_pretrained(src, config_filename="policy_preprocessor.json")
+stats = next(step.stats for step in base.steps if getattr(step, "stats", None))
+policy = TAGPI05Policy.from_pretrained(src)
+policy.save_pretrained(out)
+for part in make_tag_pi05_pre_post_processors(policy.config, dataset_stats=stats):
+    part.save_pretrained(out)
+PY
+fi
+
+# 2. and 3. Guide only the agentview camera (LIBERO's wrist camera is "image2"); the list as JSON.
+COMMON=(--policy.path="$CKPT" --policy.device=cuda --policy.guided_cameras='["image"]'
+        --env.type=tag_libero --eval.n_episodes="$N" --eval.batch_size=10)
+run() {  # run NAME ARGS...: skips runs already done
+  local dir="$OUT/$SUITE/$1"; shift
+  [ -f "$dir/eval_info.json" ] && return 0
+  lerobot-eval "${COMMON[@]}" --env.task="$SUITE" --output_dir="$dir" "$@"
+}
+for SUITE in $SUITES; do
+  run w1.0 --policy.guidance_scale=1.0
+  run w1.25_black --policy.guidance_scale=1.25 --policy.uncond_mode=black
+  for W in 1.25 1.3 1.5 1.8 2.0 3.0 8.0 15.0; do
+    run "w${W}_background" --env.background=true --policy.uncond_mode=background --policy.guidance_scale="$W"
+  done
+  run w1.25_erase --env.erased=true --policy.uncond_mode=erase --policy.guidance_scale=1.25
+  for MODE in gray_mask black_mask; do
+    run "w1.25_$MODE" --env.target_mask=true --policy.uncond_mode="$MODE" --policy.guidance_scale=1.25
+  done
 done
+python - "$OUT" <<'PY'
+import json, sys
+from pathlib import Path
+
+for info in sorted(Path(sys.argv[1]).glob("*/*/eval_info.json")):
+    print(f"{info.parent.parent.name:15s} {info.parent.name:22s} {json.loads(info.read_text())['overall']['pc_success']:5.1f}")
+PY
