@@ -141,3 +141,9 @@ def test_tag_policy_guides_with_the_env_background(rollout):
     without = {k: v for k, v in batch.items() if k != "observation.images.image_background"}
     with pytest.raises(ValueError, match="observation.images.image_background"):
         policy.predict_action_chunk(without, noise=noise.clone())
+
+
+@pytest.mark.slow
+def test_render_is_the_last_camera_frame_as_lerobot_shows_it(rollout):
+    _, env, frames = rollout
+    assert np.array_equal(env.render(), frames[-1][0]["pixels"]["image"][::-1, ::-1])

@@ -73,6 +73,7 @@ class TagLiberoEnv(LiberoEnv):
         self._background: dict[str, np.ndarray] = {}
         self._hidden: dict[naming.Stream, np.ndarray] = {}
         self.target_names: list[str] = []
+        self._last_frame: np.ndarray | None = None
 
     # ------------------------------------------------------------------ scene
     def _ensure_env(self) -> None:
@@ -138,16 +139,28 @@ class TagLiberoEnv(LiberoEnv):
             if self.streams[naming.Stream.TARGET_MASK]:
                 pixels[naming.target_mask_key(cam)] = scene.mask(view, self._hidden[naming.Stream.TARGET_MASK])
 
+    def _keep_frame(self, pixels: dict[str, np.ndarray]) -> None:
+        """The first camera as LeRobot's ``render`` shows it: lerobot-eval's videos then cost no extra render
+        (LeRobot's ``render`` reads robosuite's cached sensor images, which are off for stream cameras)."""
+        self._last_frame = next(iter(pixels.values()))[::-1, ::-1].copy()
+
+    def render(self):
+        if self.stream_cameras and self._last_frame is not None:
+            return self._last_frame.copy()
+        return super().render()
+
     # ------------------------------------------------------------------ gym API
     def reset(self, seed=None, **kwargs):
         observation, info = super().reset(seed=seed, **kwargs)
         self._find_geoms()
         if self.stream_keys:
+            self._keep_frame(observation["pixels"])
             self._add_streams(observation["pixels"], new_episode=True)
         return observation, info
 
     def step(self, action: np.ndarray):
         observation, reward, terminated, truncated, info = super().step(action)
         if self.stream_keys:
+            self._keep_frame(observation["pixels"])
             self._add_streams(observation["pixels"], new_episode=False)
         return observation, reward, terminated, truncated, info
