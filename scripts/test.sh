@@ -1,7 +1,17 @@
 #!/usr/bin/env bash
-# Set up (if needed) and run the whole test suite offline, with headless MuJoCo rendering.
-set -euo pipefail
+# Set up (if needed) and run the whole test suite offline, with headless MuJoCo rendering. With no
+# arguments it also runs the LIBERO tests, in their own venv (.venv-libero: LIBERO pins mujoco<4 and
+# robosuite 1.4, see docs/libero.md); with arguments, only pytest in .venv with those arguments.
+set -uo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh || exit 1
 export HF_HUB_OFFLINE=1 MUJOCO_GL="${MUJOCO_GL:-egl}" TOKENIZERS_PARALLELISM=false
-exec .venv/bin/python -m pytest -q "$@"
+if [ "$#" -gt 0 ]; then
+    exec .venv/bin/python -m pytest -q "$@"
+fi
+rc=0
+.venv/bin/python -m pytest -q || rc=$?
+libero_rc=0
+bash scripts/test_libero.sh || libero_rc=$?
+[ "$rc" -ne 0 ] && exit "$rc"
+exit "$libero_rc"
