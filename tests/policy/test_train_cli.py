@@ -102,9 +102,17 @@ def test_a_converted_base_checkpoint_fine_tunes_with_the_swap(kit, tmp_path):
     source = make_policy(seed=3, kit=kit)
     (tmp_path / "base").mkdir()
     write_base_checkpoint(source, tmp_path / "base", kit)
+    # 0 in normalized space is 3 under mean/std, min/max and quantiles alike (pi05 uses quantiles)
+    spread = {"mean": 3.0, "std": 2.0, "min": 1.0, "max": 5.0, "q01": 1.0, "q99": 5.0}
+    stats = {k: {s: torch.full((4,), v) for s, v in spread.items()} for k in ("action", "observation.state")}
+    base_pre, base_post = kit.make_processors(source.config, dataset_stats=stats)  # as the base run saved them
+    base_pre.save_pretrained(tmp_path / "base")
+    base_post.save_pretrained(tmp_path / "base")
     convert = importlib.import_module(kit.convert_module).convert
     out = convert(ConvertConfig(str(tmp_path / "base"), str(tmp_path / "tag")), config=make_config(kit))
     assert json.loads((out / "config.json").read_text())["type"] == kit.type
+    _, post = make_pre_post_processors(make_config(kit), pretrained_path=str(out))
+    assert torch.allclose(post(torch.zeros(1, 4)), torch.full((1, 4), 3.0))  # the base's stats, kept
     assert "tag_counterfactual_swap" in (out / "policy_preprocessor.json").read_text()
     converted = kit.policy_cls.from_pretrained(out)
     assert all(torch.equal(v, converted.state_dict()[k]) for k, v in source.state_dict().items())
