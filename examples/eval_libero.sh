@@ -9,23 +9,9 @@ OUT=${OUT:-outputs/libero}
 SUITES=${SUITES:-"libero_spatial libero_object libero_goal libero_10"}
 N=${N:-50}  # episodes per task
 
-# 1. Convert, keeping pi05_libero's normalization stats (the convert command writes processors without them).
+# 1. Convert (weights unchanged; tag_pi05's processors with pi05_libero's own normalization stats).
 if [ ! -f "$CKPT/model.safetensors" ]; then
-  CKPT="$CKPT" python - <<'PY'
-import os
-
-from lerobot.processor import PolicyProcessorPipeline
-from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Policy
-from lerobot_tag.policies.tag_pi05.processor_tag_pi05 import make_tag_pi05_pre_post_processors
-
-src, out = "lerobot/pi05_libero", os.environ["CKPT"]
-base = PolicyProcessorPipeline.from_pretrained(src, config_filename="policy_preprocessor.json")
-stats = next(step.stats for step in base.steps if getattr(step, "stats", None))
-policy = TAGPI05Policy.from_pretrained(src)
-policy.save_pretrained(out)
-for part in make_tag_pi05_pre_post_processors(policy.config, dataset_stats=stats):
-    part.save_pretrained(out)
-PY
+  python -m lerobot_tag.policies.tag_pi05.convert --pretrained_path=lerobot/pi05_libero --output_dir="$CKPT"
 fi
 
 # 2. and 3. Guide only the agentview camera (LIBERO's wrist camera is "image2"); the list as JSON.
