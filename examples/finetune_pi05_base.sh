@@ -17,7 +17,7 @@ python -m lerobot_tag.policies.tag_pi05.convert --pretrained_path=lerobot/pi05_b
 #    pi05 normalizes state and actions by quantiles: LeRobotDataset v3 stats carry them.
 lerobot-train --policy.path=checkpoints/tag_pi05_base \
   --dataset.repo_id="${DATASET}_tag" --dataset.root="data/${DATASET##*/}_tag_train" \
-  --policy.counterfactual_prob=0.1 --policy.guided_cameras="[$CAMERA]" \
+  --policy.counterfactual_prob=0.1 --policy.guided_cameras="[\"$CAMERA\"]" \
   --policy.dtype=bfloat16 --policy.gradient_checkpointing=true \
   --batch_size=32 --steps=30000 --policy.repo_id="${DATASET}_tag_pi05" --policy.push_to_hub=true
 

@@ -17,6 +17,6 @@ python -m lerobot_tag.policies.tag_pi0.convert --pretrained_path=lerobot/pi0_bas
 # 3. Fine-tune: pi0's weights load unchanged; 10% of samples see erased frames.
 lerobot-train --policy.path=checkpoints/tag_pi0_base \
   --dataset.repo_id="${DATASET}_tag" --dataset.root="data/${DATASET##*/}_tag_train" \
-  --policy.counterfactual_prob=0.1 --policy.guided_cameras="[$CAMERA]" \
+  --policy.counterfactual_prob=0.1 --policy.guided_cameras="[\"$CAMERA\"]" \
   --policy.dtype=bfloat16 --policy.gradient_checkpointing=true \
   --batch_size=32 --steps=30000 --policy.repo_id="${DATASET}_tag_pi0" --policy.push_to_hub=true

@@ -17,7 +17,7 @@ python -m lerobot_tag.policies.tag_smolvla.convert --pretrained_path=lerobot/smo
 #    encoder frozen, the expert trained); 10% of samples see erased frames.
 lerobot-train --policy.path=checkpoints/tag_smolvla_base \
   --dataset.repo_id="${DATASET}_tag" --dataset.root="data/${DATASET##*/}_tag_train" \
-  --policy.counterfactual_prob=0.1 --policy.guided_cameras="[$CAMERA]" \
+  --policy.counterfactual_prob=0.1 --policy.guided_cameras="[\"$CAMERA\"]" \
   --batch_size=64 --steps=20000 --policy.repo_id="${DATASET}_tag_smolvla" --policy.push_to_hub=true
 
 # 4. Evaluate with guidance on your robot's env, or in simulation, e.g.
