@@ -7,7 +7,9 @@ Every step is one of the project's or LeRobot's own commands, run as a user woul
 3. ``lerobot-eval`` once per guidance scale, on held-out seeds, with the env's background stream;
 
 then a table of success, wrong-object and near-miss rates and the process score per guidance
-scale, and the rollout videos lerobot-eval wrote. Finished steps are kept: a rerun resumes.
+scale, the rollout videos lerobot-eval wrote, and ``demo_attention.png``: the first evaluation
+episode's camera and uncond images, the action tokens' attention in both branches and the guided and
+unguided end-effector paths (:mod:`lerobot_tag.attention.episode`). Finished steps are kept: a rerun resumes.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--uncond-mode", default="background")
     p.add_argument("--image-size", type=int, default=64)
     p.add_argument("--seed", type=int, default=100_000, help="first evaluation seed (recording uses 0..)")
+    p.add_argument("--no-figure", action="store_true", help="skip demo_attention.png")
     args = p.parse_args(argv)
 
     out = Path(args.output_dir).resolve()
@@ -102,6 +105,23 @@ def main(argv: list[str] | None = None) -> None:
         print(f"rollout video: {rows[0]['video']}")
     (out / "demo_results.json").write_text(json.dumps(rows, indent=2))
     print(f"results: {out / 'demo_results.json'}")
+    if not args.no_figure:
+        attention_figure(args, ckpt, out / "demo_attention.png")
+
+
+def attention_figure(args: argparse.Namespace, ckpt: Path, path: Path) -> None:
+    """The first evaluation episode's attention and end-effector paths (a few seconds; needs matplotlib)."""
+    try:
+        import matplotlib  # noqa: F401  (the experiment extra, which scripts/setup.sh installs)
+    except ImportError:
+        print("attention figure skipped: matplotlib is missing (pip install -e '.[experiment]')")
+        return
+    from .attention.episode import demo_attention
+
+    guided = [float(s) for s in args.scales.split(",") if float(s) != 1.0]
+    demo_attention(ckpt, args.task, args.num_distractors, args.image_size, args.seed, guided[0] if guided else 1.25,
+                   args.uncond_mode, path)
+    print(f"attention figure: {path}")
 
 
 if __name__ == "__main__":

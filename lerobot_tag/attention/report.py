@@ -1,0 +1,525 @@
+"""``docs/attention.md`` and its figures, generated from ``lerobot-tag-attention`` run folders alone.
+
+    python -m lerobot_tag.attention.report [run_dir ...] [--output docs/attention.md] [--images docs/images]
+
+Each scene's target share is joined, by episode seed, with that episode's outcome in the experiment's
+committed cell JSONs (``<results>/<run>/<setting>/w1.json`` for the plain chunk, ``w<scale>_<mode>.json``
+for the guided one), so the question "does the share predict success?" is answered per cell. With two
+or more run folders (the same scenes, other checkpoints: the prob 0 baseline, other seeds), the plain
+shares are also compared between runs, paired by scene.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..experiment.plan import Cell
+from .cli import load_images
+from .stats import bootstrap_mean, compare_groups, paired_difference, wilson
+
+DEFAULT_RUN = "outputs/attention/tag_pi0_tiny_reach"
+DEFAULT_RESULTS = "experiments/tag_clutter_10k/results"
+BRANCH_LABELS = {"plain": "w = 1 (plain)", "cond": "guided, cond (real image)", "uncond": "guided, uncond image"}
+
+
+@dataclass
+class Run:
+    path: Path
+    config: dict
+    scenes: dict[str, list[dict]]  # setting -> results by reset seed
+    experiment_run: str | None = None
+    cells: dict[str, dict[str, dict[int, dict]]] = field(default_factory=dict)  # setting -> cell -> seed -> ep
+
+    @property
+    def name(self) -> str:
+        return self.experiment_run or self.path.name
+
+    @property
+    def guided_cell(self) -> str:
+        return Cell(self.config["guidance_scale"], self.config["uncond_mode"]).name
+
+
+def load_run(path: Path, results_dir: Path) -> Run:
+    config = json.loads((path / "run.json").read_text())
+    scenes = {}
+    for setting in config["settings"]:
+        found = [json.loads(p.read_text()) for p in (path / setting).glob("seed*.json")]
+        if found:
+            scenes[setting] = sorted(found, key=lambda r: r["reset_seed"])
+    run = Run(path, config, scenes, config.get("experiment_run") or find_experiment_run(config, results_dir))
+    if run.experiment_run:
+        for setting in scenes:
+            for cell in ("w1", run.guided_cell):
+                f = results_dir / run.experiment_run / setting / f"{cell}.json"
+                if f.is_file():
+                    eps = json.loads(f.read_text())["episodes"]
+                    run.cells.setdefault(setting, {})[cell] = {e["episode_seed"]: e for e in eps}
+    return run
+
+
+def find_experiment_run(config: dict, results_dir: Path) -> str | None:
+    """The experiment run whose cells record this checkpoint's sha256."""
+    for cell in sorted(results_dir.glob("*/*/w1.json")):
+        prov = json.loads(cell.read_text()).get("provenance", {})
+        if prov.get("checkpoint", {}).get("sha256") == config["policy_sha256"]:
+            return cell.parent.parent.name
+    return None
+
+
+# --- numbers ---------------------------------------------------------------------------------------
+def _fmt_ci(mean: float, low: float, high: float, digits: int = 3) -> str:
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def _p(p: float) -> str:
+    return f"{p:.2g}" if p >= 1e-4 else "< 1e-4"
+
+
+def _values(scenes: list[dict], branch: str, key: str = "target", view: str = "all") -> np.ndarray:
+    return np.array([s[branch][view][key] for s in scenes], dtype=float)
+
+
+def _margin(scenes: list[dict], branch: str) -> np.ndarray:
+    return np.array([s[branch]["all"]["target"] - (s[branch]["all"]["top_distractor"] or 0.0) for s in scenes])
+
+
+def _chance(scenes: list[dict]) -> np.ndarray:
+    return np.array([s["chance"]["target"] for s in scenes])
+
+
+def _map(scene: dict, branch: str, layer: int | None) -> np.ndarray:
+    return np.asarray(scene[branch]["map"] if layer is None else scene[branch]["map_per_layer"][layer], dtype=float)
+
+
+def excess(scene: dict, branch: str, layer: int | None = None) -> tuple[float, float]:
+    """(target share - its chance, mean over distractors of share - chance) of one scene's map (all layers, or one).
+
+    A distractor's chance is its own patch fraction, so the two are comparable whatever the objects' sizes."""
+    m = _map(scene, branch, layer)
+    total, p = m.sum(), len(m)
+
+    def one(idx: list[int]) -> float:
+        return float(m[idx].sum() / total - len(idx) / p)
+
+    ds = [one(d) for d in scene["covered"]["distractors"]]
+    return one(scene["covered"]["target"]), float(np.mean(ds)) if ds else float("nan")
+
+
+def _excesses(scenes: list[dict], branch: str, layer: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    e = np.array([excess(s, branch, layer) for s in scenes])
+    return e[:, 0], e[:, 1]
+
+
+def shares_table(run: Run) -> list[str]:
+    lines = ["| setting | branch | target share [95% CI] | chance | target - chance [95% CI] | distractor - chance "
+             "[95% CI] | top distractor share [95% CI] | target above every distractor % [95% CI] (no preference) | "
+             "camera's part of all attention | scenes |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for setting, scenes in run.scenes.items():
+        n_d = len(scenes[0]["distractor_names"])
+        for branch in ("plain", "cond", "uncond"):
+            target, top = _values(scenes, branch), _values(scenes, branch, "top_distractor")
+            t_ex, d_ex = _excesses(scenes, branch)
+            above = sum(s[branch]["all"]["target_above_distractors"] for s in scenes)
+            lo, hi = wilson(above, len(scenes))
+            mass = np.mean([s[branch]["key_mass"][run.config["camera"]] for s in scenes])
+            lines.append(
+                f"| {setting} | {BRANCH_LABELS[branch]} | {_fmt_ci(*bootstrap_mean(target))} | "
+                f"{_chance(scenes).mean():.3f} | {_fmt_ci(*bootstrap_mean(t_ex))} | {_fmt_ci(*bootstrap_mean(d_ex))} | "
+                f"{_fmt_ci(*bootstrap_mean(top))} | {100 * above / len(scenes):.0f} [{100 * lo:.0f}, {100 * hi:.0f}] "
+                f"({100 / (n_d + 1):.0f}) | {mass:.3f} | {len(scenes)} |")
+    return lines
+
+
+def layers_table(run: Run) -> list[str]:
+    """Per expert layer: the plain chunk's excess attention on the target and on a distractor, their
+    difference (is it the target, or any block?), and the real image against the uncond image."""
+    lines = ["| setting | expert layer | target - chance [95% CI] | distractor - chance [95% CI] | target excess - "
+             "distractor excess [95% CI] | Wilcoxon p | target share, cond - uncond [95% CI] |",
+             "|---|---|---|---|---|---|---|"]
+    for setting, scenes in run.scenes.items():
+        layers = len(scenes[0]["plain"]["map_per_layer"])
+        for layer in [*range(layers), None]:
+            t_ex, d_ex = _excesses(scenes, "plain", layer)
+            spec = paired_difference(t_ex, d_ex)
+            cond, uncond = _excesses(scenes, "cond", layer)[0], _excesses(scenes, "uncond", layer)[0]
+            cu = paired_difference(cond, uncond)  # the chance term cancels
+            lines.append(f"| {setting} | {'all' if layer is None else layer} | {_fmt_ci(*bootstrap_mean(t_ex))} | "
+                         f"{_fmt_ci(*bootstrap_mean(d_ex))} | {_fmt_ci(spec.mean, spec.low, spec.high)} | "
+                         f"{_p(spec.p)} | {_fmt_ci(cu.mean, cu.low, cu.high)} |")
+    return lines
+
+
+def differences_table(run: Run) -> list[str]:
+    w = run.config["guidance_scale"]
+    pairs = [("cond", "plain", f"guided cond - plain (what w = {w:g} does to the cond branch's attention)"),
+             ("cond", "uncond", "cond - uncond (real image against uncond image, same guided chunk)")]
+    lines = ["| setting | difference of the target share | mean [95% CI] | Wilcoxon p | scenes |",
+             "|---|---|---|---|---|"]
+    for setting, scenes in run.scenes.items():
+        for a, b, label in pairs:
+            d = paired_difference(_values(scenes, a), _values(scenes, b))
+            lines.append(f"| {setting} | {label} | {_fmt_ci(d.mean, d.low, d.high, 4)} | {_p(d.p)} | {d.n} |")
+    return lines
+
+
+def outcome_rows(run: Run) -> list[tuple[str, str, str, str, object, int]]:
+    """(setting, cell, branch, metric, Groups or None, matched scenes) for each cell with episodes."""
+    rows = []
+    for setting, scenes in run.scenes.items():
+        for cell, branch in (("w1", "plain"), (run.guided_cell, "cond")):
+            episodes = run.cells.get(setting, {}).get(cell)
+            if not episodes:
+                continue
+            matched = [(s, episodes[s["episode_seed"]]) for s in scenes if s["episode_seed"] in episodes]
+            ok = np.array([e["is_success"] for _, e in matched], dtype=bool)
+            ms = [s for s, _ in matched]
+            metrics = (("target share", _values(ms, branch)), ("target - top distractor", _margin(ms, branch)))
+            for metric, values in metrics:
+                rows.append((setting, cell, branch, metric, compare_groups(values[ok], values[~ok]), len(matched)))
+    return rows
+
+
+def layer_outcome_table(run: Run) -> list[str]:
+    """Exploratory: the plain target share of each expert layer against the w = 1 episode's success."""
+    lines = ["| setting | expert layer | success / failure | AUC of the target share [95% CI] | Mann-Whitney p |",
+             "|---|---|---|---|---|"]
+    for setting, scenes in run.scenes.items():
+        episodes = run.cells.get(setting, {}).get("w1")
+        if not episodes:
+            continue
+        matched = [(s, episodes[s["episode_seed"]]["is_success"]) for s in scenes if s["episode_seed"] in episodes]
+        ok = np.array([o for _, o in matched], dtype=bool)
+        for layer in range(len(scenes[0]["plain"]["map_per_layer"])):
+            share = np.array([excess(s, "plain", layer)[0] + s["chance"]["target"] for s, _ in matched])
+            g = compare_groups(share[ok], share[~ok])
+            if g is not None:
+                lines.append(f"| {setting} | {layer} | {g.n_yes} / {g.n_no} | {_fmt_ci(g.auc, g.auc_low, g.auc_high)} "
+                             f"| {_p(g.p)} |")
+    return lines
+
+
+def outcome_table(rows) -> list[str]:
+    lines = ["| setting | cell (share of) | value | episodes success / failure | mean in successes | "
+             "mean in failures | difference [95% CI] | AUC [95% CI] | Mann-Whitney p |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for setting, cell, branch, metric, g, n in rows:
+        if g is None:
+            lines.append(f"| {setting} | {cell} ({branch}) | {metric} | {n} matched, one outcome only | | | | | |")
+            continue
+        lines.append(f"| {setting} | {cell} ({branch}) | {metric} | {g.n_yes} / {g.n_no} | {g.mean_yes:.3f} | "
+                     f"{g.mean_no:.3f} | {_fmt_ci(g.diff, g.diff_low, g.diff_high)} | "
+                     f"{_fmt_ci(g.auc, g.auc_low, g.auc_high)} | {_p(g.p)} |")
+    return lines
+
+
+def outcome_verdict(rows) -> str:
+    tested = [(s, c, m, g) for s, c, _, m, g, _ in rows if g is not None]
+    if not tested:
+        return ("No cell of this run records per-episode outcomes for these seeds, so the share is not joined with "
+                "success.")
+    clear = [(s, c, m, g) for s, c, m, g in tested if g.auc_low > 0.5 or g.auc_high < 0.5]
+    if not clear:
+        return (f"None of the {len(tested)} comparisons separates successful from failed episodes: every AUC interval "
+                "contains 0.5.")
+    found = "; ".join(f"`{s}` {c}, {m}: higher in {'successes' if g.auc > 0.5 else 'failures'} (AUC {g.auc:.3f} "
+                      f"[{g.auc_low:.3f}, {g.auc_high:.3f}])" for s, c, m, g in clear)
+    return (f"{len(clear)} of {len(tested)} comparisons have an AUC interval that excludes 0.5 (uncorrected for the "
+            f"{len(tested)} comparisons): {found}; the others contain it.")
+
+
+COMPARE = {"above": "larger than", "below": "smaller than", "indistinguishable from": "indistinguishable from"}
+
+
+def chance_verdict(run: Run) -> str:
+    """What the plain chunk's attention does with the target, in words computed from the intervals."""
+    def where(mean: float, low: float, high: float) -> str:
+        return "above" if low > 0 else ("below" if high < 0 else "indistinguishable from")
+
+    parts = []
+    for setting, scenes in run.scenes.items():
+        t_ex, d_ex = _excesses(scenes, "plain")
+        spec = paired_difference(t_ex, d_ex)
+        layers = len(scenes[0]["plain"]["map_per_layer"])
+        per_layer = [paired_difference(*_excesses(scenes, "plain", i)) for i in range(layers)]
+        specific = [str(i) for i, d in enumerate(per_layer) if d.low > 0]
+        against = [str(i) for i, d in enumerate(per_layer) if d.high < 0]
+        parts.append(
+            f"`{setting}`: over all layers the target share is {where(*bootstrap_mean(t_ex))} chance, and the "
+            f"target's excess over chance is {COMPARE[where(spec.mean, spec.low, spec.high)]} a distractor's"
+            + (f"; it exceeds a distractor's in layer{'s' if len(specific) > 1 else ''} {', '.join(specific)}"
+               if specific else "; in no single layer does it exceed a distractor's")
+            + (f" and falls short of it in layer{'s' if len(against) > 1 else ''} {', '.join(against)}"
+               if against else ""))
+    return "At w = 1, " + ". ".join(parts) + "."
+
+
+def runs_table(runs: list[Run]) -> list[str]:
+    """Plain target shares of every run against the first, paired by scene (same settings and seeds)."""
+    first = runs[0]
+    lines = [f"| setting | run | plain target share [95% CI] | - {first.name} [95% CI] | Wilcoxon p | scenes |",
+             "|---|---|---|---|---|---|"]
+    for setting, scenes in first.scenes.items():
+        base = {s["reset_seed"]: s for s in scenes}
+        for run in runs:
+            other = [s for s in run.scenes.get(setting, []) if s["reset_seed"] in base]
+            if not other:
+                continue
+            mine = _values(other, "plain")
+            if run is first:
+                lines.append(f"| {setting} | {run.name} | {_fmt_ci(*bootstrap_mean(mine))} | | | {len(other)} |")
+                continue
+            d = paired_difference(mine, _values([base[s["reset_seed"]] for s in other], "plain"))
+            lines.append(f"| {setting} | {run.name} | {_fmt_ci(*bootstrap_mean(mine))} | "
+                         f"{_fmt_ci(d.mean, d.low, d.high)} | {_p(d.p)} | {d.n} |")
+    return lines
+
+
+# --- figures ---------------------------------------------------------------------------------------
+def example_rows(run: Run) -> list[tuple[dict, dict]]:
+    """Per setting, the first scene whose w = 1 episode succeeded and the first that failed (else the first two)."""
+    rows = []
+    for setting, scenes in run.scenes.items():
+        episodes = run.cells.get(setting, {}).get("w1", {})
+        picked = []
+        for want in (True, False):
+            hit = next((s for s in scenes if episodes.get(s["episode_seed"], {}).get("is_success") is want), None)
+            if hit is not None:
+                picked.append((hit, "success" if want else
+                               ("wrong object" if episodes[hit["episode_seed"]]["wrong_object"] else "failure")))
+        if not picked:
+            picked = [(s, "") for s in scenes[:2]]
+        for scene, outcome in picked:
+            label = f"{setting} {scene['reset_seed']}" + (f": {outcome} at w = 1" if outcome else "")
+            rows.append(({**scene, "label": label}, load_images(run.path / setting / f"seed{scene['reset_seed']}.npz")))
+    return rows
+
+
+def plot_profiles(run: Run, path: Path) -> Path:
+    """The target share per expert layer (all steps) and per Euler step (all layers), per setting."""
+    from .figure import _plt
+
+    plt = _plt()
+    settings = list(run.scenes)
+    fig, axes = plt.subplots(2, len(settings), figsize=(4.2 * len(settings), 5.6), squeeze=False)
+    for col, setting in enumerate(settings):
+        scenes = run.scenes[setting]
+        views = (("per_layer", "expert layer"), ("per_step", "Euler step (t from 1 to 0)"))
+        for row, (view, xlabel) in enumerate(views):
+            ax = axes[row][col]
+            for branch, color in (("plain", "tab:blue"), ("cond", "tab:orange"), ("uncond", "tab:gray")):
+                per = np.array([s[branch][view] for s in scenes])
+                x = np.arange(per.shape[1])
+                cis = np.array([bootstrap_mean(per[:, i])[1:] for i in x])
+                ax.plot(x, per.mean(axis=0), "o-", color=color, label=BRANCH_LABELS[branch], ms=3)
+                ax.fill_between(x, cis[:, 0], cis[:, 1], color=color, alpha=0.2)
+            ax.axhline(_chance(scenes).mean(), color="k", ls=":", lw=1, label="chance (target's patch fraction)")
+            ax.set_xticks(x)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("target attention share")
+            ax.set_title(f"{setting} ({len(scenes)} scenes)", fontsize=9)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+# --- the page --------------------------------------------------------------------------------------
+def provenance_lines(run: Run) -> list[str]:
+    c = run.config
+    soft = ", ".join(f"{k} {v}" for k, v in c["software"].items() if v)
+    git = c["git"]
+    seeds = sorted({s["reset_seed"] for scenes in run.scenes.values() for s in scenes})
+    return [
+        f"- run folder `{run.path}`: {c['policy_type']} `{c['policy_path']}`, model.safetensors sha256 "
+        f"`{c['policy_sha256']}`, train_config.json sha256 `{c['train_config_sha256']}`"
+        + (f" (experiment run `{run.experiment_run}`, found by that sha256 in its cells' provenance)"
+           if run.experiment_run and not c.get("experiment_run") else ""),
+        f"- settings {', '.join(f'`{s}` ({len(v)} scenes)' for s, v in run.scenes.items())}; reset seeds "
+        f"{seeds[0]}-{seeds[-1]}; camera `{c['camera']}`, image {c['image_size']} px, guidance {c['guidance_scale']:g} "
+        f"with `{c['uncond_mode']}`, {c['num_inference_steps']} Euler steps, noise seed {c['noise_seed']} + reset "
+        f"seed, patch_min_fraction {c['patch_min_fraction']:g}",
+        f"- software: {soft}; {c['torch_threads']} torch threads, {c['machine']}; git commit "
+        f"`{git['commit']}`, {_package_state(git)}",
+        f"- command: `lerobot-tag-attention --policy_path={c['policy_path']} --settings='[{','.join(c['settings'])}]'"
+        f" --first_seed={c['first_seed']} --num_scenes={c['num_scenes']} --output_dir={c['output_dir']}`",
+    ]
+
+
+def _package_state(git: dict) -> str:
+    if git.get("package_dirty") is None:
+        return "package state unrecorded"
+    package = "lerobot_tag differed from it" if git["package_dirty"] else "lerobot_tag as committed"
+    others = " (other tracked files had uncommitted changes)" if git["dirty"] and not git["package_dirty"] else ""
+    return package + others
+
+
+def render(runs: list[Run], images: dict[str, str], command: str) -> str:
+    run = runs[0]
+    c = run.config
+    rows = outcome_rows(run)
+    lines = [
+        "# Where the action tokens look: the target attention share",
+        "",
+        f"Generated by `{command}` from `lerobot-tag-attention` run folders; do not edit by hand.",
+        "",
+        "**What is measured.** For the first observation of an evaluation episode (same env, setting and seed as the "
+        "experiment's cells), the first action chunk is sampled twice with the same noise: plain (w = 1) and guided "
+        f"(w = {c['guidance_scale']:g}, uncond `{c['uncond_mode']}`). Forward hooks on the action expert's attention "
+        "modules record, at every Euler step and layer, the attention of the action tokens (mean over heads and over "
+        f"the chunk's action tokens) on the `{c['camera']}` camera's image patches (the hooks leave the chunk "
+        "bit-identical). The **target share** is the part of that camera attention that falls on patches the "
+        f"target covers (the env's exact `{c['camera']}_target_mask`; a patch counts when more than "
+        f"{c['patch_min_fraction']:g} of its pixels are target, i.e. any pixel: a block is ~25 px of a 64 px image, "
+        "a patch 256 px), averaged over all Euler steps and layers (the chunk integrates every step; step 0 and "
+        "per-layer values are in the JSON). **Chance** is the target's fraction of patches (the share of uniform "
+        "attention). The distractors' shares use their MuJoCo segmentation masks; the top distractor is the one "
+        "with the largest share. The uncond branch's target share is attention on the patches where the target "
+        "would be, in an image that does not show it.",
+        "",
+        f"## Checkpoint `{run.name}`",
+        "",
+        *shares_table(run),
+        "",
+        "**Distractor - chance** is the mean over distractors of each one's share minus its own patch fraction, "
+        "so it compares with target - chance whatever the blocks' sizes; (no preference) is 1 / (distractors + 1), "
+        "the rate of the target being attended most if it were one block like the others.",
+        "",
+        chance_verdict(run),
+        "",
+        *differences_table(run),
+        "",
+        "Per expert layer (averaged over the Euler steps), the plain chunk: is the excess attention on the target "
+        "more than on any block (target excess - distractor excess), and does the real image draw more onto the "
+        "target's patches than the uncond image (cond - uncond, in the guided chunk)?",
+        "",
+        *layers_table(run),
+        "",
+        "### Does the share predict success?",
+        "",
+        "Each scene is joined with the episode of the same seed in the experiment's cell "
+        f"(`{DEFAULT_RESULTS}/{run.experiment_run}/<setting>/<cell>.json`): the plain share with `w1`, the guided cond "
+        f"share with `{run.guided_cell}`. The episode used its own noise draw, the share here one fixed draw; at the "
+        "first observation both start from the same scene and state.",
+        "",
+        *outcome_table(rows),
+        "",
+        outcome_verdict(rows),
+        "",
+        "Exploratory, per expert layer (layer 1 is where the target draws more attention than a distractor, above): "
+        "the plain target share against the `w1` episode's success, one more comparison per layer.",
+        "",
+        *layer_outcome_table(run),
+        "",
+    ]
+    if "scenes" in images:
+        lines += [f"![attention examples]({images['scenes']})", "",
+                  "Per setting, the first scene whose w = 1 episode succeeded and the first that failed: the camera "
+                  "(target outlined green, distractors dashed white), the uncond image, and the action tokens' "
+                  "attention over the camera's patches (one colour scale per row) at w = 1 and in the guided chunk's "
+                  "two branches.", ""]
+    if "profiles" in images:
+        lines += [f"![target share per layer and step]({images['profiles']})", "",
+                  "Target share per expert layer (averaged over the Euler steps) and per Euler step (averaged over "
+                  "the layers): mean over scenes with its 95% bootstrap band; dotted: chance.", ""]
+    lines += ["## Against the baseline (prob 0)", ""]
+    if len(runs) > 1:
+        lines += [*runs_table(runs), ""]
+    else:
+        lines += [
+            "The paper's attention argument compares TAG with the plain policy. This run is the only checkpoint of "
+            "the experiment that was kept (`checkpoints/tag_pi0_tiny_reach`); the baseline (prob 0) and the other "
+            "seeds' checkpoints were not, so that comparison cannot be made here. When they exist (retrained with "
+            "`lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml "
+            "--stages='[record,train]'`), "
+            "on the same scenes:",
+            "",
+            "```bash",
+            "lerobot-tag-attention \\",
+            "  --policy_path=outputs/experiment10k/train/prob0_seed1/checkpoints/010000/pretrained_model \\",
+            "  --experiment_run=prob0_seed1 --output_dir=outputs/attention/prob0_seed1",
+            f"python -m lerobot_tag.attention.report {run.path} outputs/attention/prob0_seed1",
+            "```",
+            "",
+            "which adds a table of the plain target share of each run against this one, paired by scene. A retrained "
+            "baseline is a new checkpoint, not the one the committed prob0 cells came from (the report joins a run "
+            "with its cells by checkpoint sha256 or `--experiment_run`).",
+            "",
+        ]
+    lines += [
+        "## Running it", "",
+        "```bash",
+        "# per-scene JSON (+ images .npz, a figure for the first scene of each setting), resumable, one tqdm bar",
+        "lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100 \\",
+        "  --output_dir=outputs/attention/tag_pi0_tiny_reach",
+        "# this page and docs/images/attention_{scenes,profiles}.png",
+        f"{command}",
+        "```", "",
+        "Flags: `--settings` (experiment setting names: `d6`, `near`, `lookalike+d6`, `nominal`, ...), `--first_seed` "
+        "and `--num_scenes` or `--seeds`, `--guidance_scale`, `--uncond_mode`, `--camera`, `--image_size`, "
+        "`--noise_seed`, `--patch_min_fraction` (0: any pixel), `--num_figures`, `--experiment_run`, `--batch_size` "
+        "(scenes per policy call), `--torch_threads`, `--device`. "
+        "In Python: `lerobot_tag.attention.capture_chunk(policy, batch)` returns the chunk and an `ActionAttention` "
+        "(cond and uncond weights, steps x layers x batch x action tokens x keys); "
+        "`lerobot_tag.attention.object_shares` turns a patch map and masks into shares.", "",
+        "Caveat: attention on a patch's key at an expert layer is attention on that position's state in the "
+        "PaliGemma prefix at the same layer, which has mixed with the other prefix tokens (images and prompt "
+        "attend to each other bidirectionally); a share is where the action tokens read, not a pixel attribution.",
+        "",
+    ]
+    lines += ["## Provenance", ""]
+    for r in runs:
+        lines += provenance_lines(r)
+    lines += ["", "## Other policy types", "",
+              "tag_pi05 uses the same capture: its expert is the same Gemma stack over the PaliGemma prefix, and the "
+              "action tokens are the suffix's last `chunk_size` queries (pi05's suffix has no state token). "
+              "tag_smolvla needs an `AttentionLayout` of its own (`lerobot_tag/attention/capture.py`): its expert "
+              "computes attention in `SmolVLMWithExpertModel.eager_attention_forward`, which returns no probabilities "
+              "(a wrapper of that method for the call's duration would read them from its query, key and mask), and "
+              "its cross-attention layers attend to projected VLM states, with per-camera connector tokens and a state "
+              "token in the prefix.", ""]
+    return "\n".join(lines)
+
+
+def write_report(run_dirs: list[Path], output: Path, images_dir: Path, results_dir: Path, command: str) -> str:
+    runs = [load_run(Path(d), results_dir) for d in run_dirs]
+    if not runs[0].scenes:
+        raise SystemExit(f"{run_dirs[0]} holds no finished scenes; run lerobot-tag-attention first.")
+    from .figure import scenes_figure
+
+    images = {}
+    scenes_path = scenes_figure(example_rows(runs[0]), images_dir / "attention_scenes.png",
+                                uncond_label=runs[0].config["uncond_mode"])
+    profiles_path = plot_profiles(runs[0], images_dir / "attention_profiles.png")
+    for key, p in (("scenes", scenes_path), ("profiles", profiles_path)):
+        images[key] = Path(os.path.relpath(p, output.parent)).as_posix()
+    text = render(runs, images, command)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dirs", nargs="*", default=[DEFAULT_RUN], help="lerobot-tag-attention output folders; the first "
+                   "is the run the page is about, the others are compared with it")
+    p.add_argument("--output", default="docs/attention.md")
+    p.add_argument("--images", default="docs/images")
+    p.add_argument("--results", default=DEFAULT_RESULTS, help="the experiment's results folder (cell JSONs)")
+    args = p.parse_args(argv)
+    dirs = [Path(d) for d in args.run_dirs]
+    command = "python -m lerobot_tag.attention.report " + " ".join(str(d) for d in dirs)
+    write_report(dirs, Path(args.output), Path(args.images), Path(args.results), command)
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,236 @@
+"""lerobot_tag.attention: the captured attention, the share function, the scenes, the CLI, the report and the
+demo figure."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+# tests/ is not a package: pytest puts it on sys.path, so the policy tests' helpers import as ``policy.helpers``.
+from policy.helpers import CHUNK, FRONT, PALIGEMMA_KITS, PI0, SMOLVLA, WRIST, make_policy, noise_for, preprocess
+from policy.helpers import raw_observation as policy_observation
+
+from lerobot_tag.attention import AttentionCapture, capture_chunk, covered_patches, layout_for, object_shares
+from lerobot_tag.attention.capture import PaliGemmaAttentionLayout
+from lerobot_tag.attention.share import attention_share, chance, patch_fractions
+from lerobot_tag.attention.stats import compare_groups, paired_difference
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED = REPO / "checkpoints" / "tag_pi0_tiny_reach"
+PALIGEMMA = pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=[k.type for k in PALIGEMMA_KITS])
+
+
+# --- capture ---------------------------------------------------------------------------------------
+@PALIGEMMA
+def test_captured_attention_has_one_distribution_per_action_token_layer_and_step(kit):
+    policy = make_policy(kit=kit, guidance_scale=1.5)
+    batch = preprocess(policy, policy_observation(2))
+    _, att = capture_chunk(policy, batch, noise=noise_for(policy, 2))
+    cfg = policy.config
+    layers = len(layout_for(policy).modules(policy))
+    cond, uncond = att.cond(), att.uncond()
+    # steps x layers x B x action tokens x keys; the keys: two cameras' patches, the prompt, the suffix
+    suffix = CHUNK + (1 if kit is PI0 else 0)  # pi0's state token
+    keys = 2 * 16 + cfg.tokenizer_max_length + suffix
+    assert cond.shape == uncond.shape == (cfg.num_inference_steps, layers, 2, CHUNK, keys)
+    assert att.uncond_steps == list(range(cfg.num_inference_steps))
+    # each row (mean over heads) is a distribution over every key, before any restriction to patches
+    for w in (cond, uncond):
+        assert torch.allclose(w.sum(-1), torch.ones(()), atol=1e-5)
+        assert (w >= 0).all()
+    assert att.patches(cond, "front").shape[-1] == att.layout.num_patches == 16
+    assert att.layout.cameras == {FRONT: slice(0, 16), WRIST: slice(16, 32)}
+    assert att.layout.grid == (4, 4)
+
+
+@PALIGEMMA
+@pytest.mark.parametrize("w", [1.0, 1.25])
+def test_capturing_leaves_the_chunk_bit_identical_and_removes_its_hooks(kit, w):
+    policy = make_policy(kit=kit, guidance_scale=w)
+    batch = preprocess(policy, policy_observation(2))
+    noise = noise_for(policy, 2)
+    policy.reset()
+    plain = policy.predict_action_chunk(batch, noise=noise)
+    captured, att = capture_chunk(policy, batch, noise=noise)
+    policy.reset()
+    after = policy.predict_action_chunk(batch, noise=noise)
+    assert torch.equal(plain, captured) and torch.equal(plain, after)
+    assert all(not m._forward_hooks for m in layout_for(policy).modules(policy))
+    assert (att.uncond() is None) == (w == 1.0)  # w = 1 is the plain policy: cond rows only
+
+
+def test_a_guidance_interval_gives_uncond_rows_only_on_its_steps():
+    policy = make_policy(guidance_scale=1.5, guidance_interval=[0.5, 1.0])
+    batch = preprocess(policy, policy_observation(1))
+    _, att = capture_chunk(policy, batch, noise=noise_for(policy, 1))
+    assert att.uncond_steps == [s for s, g in enumerate(policy.config.guided_steps(10)) if g]
+    assert 0 < len(att.uncond_steps) < 10 and att.cond().shape[0] == 10
+
+
+def test_smolvla_has_no_layout_yet_and_says_what_it_needs():
+    with pytest.raises(NotImplementedError, match="eager_attention_forward"):
+        layout_for(make_policy(kit=SMOLVLA))
+
+
+def test_the_hook_refuses_a_model_that_returns_no_probabilities():
+    policy = make_policy(guidance_scale=1.0)
+    batch = preprocess(policy, policy_observation(1))
+    with AttentionCapture(policy, batch) as cap:
+        with pytest.raises(RuntimeError, match="eager"):
+            cap._hook(0)(None, (), (torch.zeros(1), None))
+
+
+def test_masks_are_resized_like_the_image():
+    policy = make_policy()
+    mask = torch.zeros(1, 32, 32, dtype=torch.bool)
+    mask[0, 0:4, 0:4] = True
+    framed = PaliGemmaAttentionLayout().to_model_frame(policy, mask)
+    assert framed.shape == (1, 64, 64)
+    assert covered_patches(framed, (4, 4))[0].nonzero().flatten().tolist() == [0]
+
+
+def _synthetic_scene(seed: int):
+    from lerobot_tag.attention.scene import Scene
+
+    obs = policy_observation(1, seed=seed)
+    target = obs["observation.images.front_target_mask"][0, 0].numpy() > 0.5
+    other = np.zeros_like(target)
+    other[40:50, 40:50] = True
+    image = (obs[FRONT][0].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
+    return Scene("synthetic", seed, seed, obs["task"][0], obs, image, image, image, target, [other], ["blue"])
+
+
+def test_scenes_analysed_as_one_batch_match_one_at_a_time():
+    from lerobot_tag.attention.analysis import analyze_scene, analyze_scenes
+
+    policy = make_policy(guidance_scale=1.5)
+    pre = lambda obs: preprocess(policy, obs)  # noqa: E731
+    scenes = [_synthetic_scene(s) for s in (3, 4)]
+    together = analyze_scenes(policy, pre, scenes, 1.5, "background")
+    for scene, batched in zip(scenes, together, strict=True):
+        alone = analyze_scene(policy, pre, scene, 1.5, "background")
+        for branch in ("plain", "cond", "uncond"):
+            assert batched[branch]["all"]["target"] == pytest.approx(alone[branch]["all"]["target"], abs=1e-5)
+            assert batched[branch]["map"] == pytest.approx(alone[branch]["map"], abs=1e-6)
+        assert batched["covered"]["target"] == alone["covered"]["target"] == [1, 2, 5, 6]  # rows 10-29, cols 20-39
+    assert policy.config.guidance_scale == 1.5  # restored
+
+
+# --- the share -------------------------------------------------------------------------------------
+def _known_map() -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+    """A 64 px mask over a 4 x 4 grid of 16 px patches, with a known answer."""
+    target = torch.zeros(64, 64, dtype=torch.bool)
+    target[2:6, 2:6] = True  # 16 pixels of patch 0
+    target[2:4, 16:18] = True  # 4 pixels of patch 1
+    near = torch.zeros(64, 64, dtype=torch.bool)
+    near[20:30, 20:30] = True  # inside patch 5 (rows 16-31, cols 16-31)
+    hidden = torch.zeros(64, 64, dtype=torch.bool)
+    attention = torch.full((16,), 0.2 / 13)
+    attention[0], attention[1], attention[5] = 0.4, 0.1, 0.3
+    return attention, target, [near, hidden]
+
+
+def test_share_of_a_synthetic_map_has_the_known_answer():
+    attention, target, distractors = _known_map()
+    grid = (4, 4)
+    assert patch_fractions(target, grid)[:2].tolist() == [16 / 256, 4 / 256]
+    covered = covered_patches(target, grid)  # any pixel
+    assert covered.nonzero().flatten().tolist() == [0, 1]
+    assert attention_share(attention, covered) == pytest.approx(0.5)
+    # normalized over the camera's patches: the camera's part of the whole row does not matter
+    assert attention_share(0.3 * attention, covered) == pytest.approx(0.5)
+    assert chance(covered) == 2 / 16
+    assert not covered_patches(target, grid, min_fraction=0.5).any()  # smaller than half a patch
+    shares = object_shares(attention, covered, [covered_patches(d, grid) for d in distractors])
+    assert shares["target"] == pytest.approx(0.5)
+    assert shares["distractors"] == pytest.approx([0.3, 0.0])
+    assert shares["top_distractor_index"] == 0 and shares["target_above_distractors"]
+    # batched maps: one share per row
+    both = torch.stack([attention, torch.full((16,), 1 / 16)])
+    assert attention_share(both, covered).tolist() == pytest.approx([0.5, 2 / 16])
+
+
+def test_the_statistics_have_their_known_answers():
+    g = compare_groups([2.0, 3.0, 4.0], [0.0, 1.0])
+    assert (g.n_yes, g.n_no, g.auc, g.diff) == (3, 2, 1.0, 2.5)
+    assert g.auc_low == 1.0 and g.diff_low > 0
+    assert compare_groups([1.0], []) is None
+    d = paired_difference([1.0, 2.0, 3.0, 4.0], [0.0, 1.0, 2.0, 3.0])
+    assert (d.mean, d.low, d.high) == (1.0, 1.0, 1.0)
+
+
+# --- scenes ----------------------------------------------------------------------------------------
+def test_a_scene_is_the_experiments_episode_with_exact_masks():
+    from lerobot_tag.attention.scene import SceneMaker, project_to_pixels
+
+    with SceneMaker("d6") as maker:
+        scene = maker.scene(100_000)
+        env = maker.env
+        cell = json.loads((REPO / "experiments/tag_clutter_10k/results/prob0.1_seed1/d6/w1.json").read_text())
+        assert scene.episode_seed in {e["episode_seed"] for e in cell["episodes"]}
+        assert len(scene.distractor_masks) == 6 and scene.target_mask.any()
+        seg = env.segmentation("front")
+        assert np.array_equal(scene.target_mask, seg == env.target_geom())  # the stream is the segmentation
+        assert not any((scene.target_mask & m).any() for m in scene.distractor_masks)
+        # the target block's centre projects into its own mask
+        u, v = project_to_pixels(env, env.object_positions()[:1])[0]
+        rows, cols = np.nonzero(scene.target_mask)
+        assert cols.min() - 1 <= u <= cols.max() + 2 and rows.min() - 1 <= v <= rows.max() + 2
+        assert scene.observation["task"] == [scene.instruction]
+
+
+# --- end to end ------------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_the_cli_runs_one_scene_end_to_end_resumes_and_reports(tmp_path):
+    out = tmp_path / "att"
+    exe = Path(sys.executable).parent / "lerobot-tag-attention"
+    cmd = [str(exe), f"--policy_path={SHIPPED}", "--settings=[d6]", "--num_scenes=1", f"--output_dir={out}"]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    scene = json.loads((out / "d6" / "seed100000.json").read_text())
+    assert (out / "d6" / "seed100000.png").stat().st_size > 10_000
+    assert (out / "d6" / "seed100000.npz").is_file()
+    for branch in ("plain", "cond", "uncond"):
+        s = scene[branch]
+        assert 0 <= s["all"]["target"] <= 1 and len(s["all"]["distractors"]) == 6
+        assert len(s["per_layer"]) == 4 and len(s["per_step"]) == 10 and len(s["map"]) == 16
+    run = json.loads((out / "run.json").read_text())
+    assert run["policy_sha256"] == "e11220f4b7f5ff2d04f0534c222870792bc9316c8078322f05145091a7ba4f93"
+    # a rerun skips the finished scene; other settings into the same folder are refused
+    mtime = (out / "d6" / "seed100000.json").stat().st_mtime_ns
+    assert subprocess.run(cmd, capture_output=True, text=True, timeout=600).returncode == 0
+    assert (out / "d6" / "seed100000.json").stat().st_mtime_ns == mtime
+    other = subprocess.run([*cmd, "--guidance_scale=2"], capture_output=True, text=True, timeout=600)
+    assert other.returncode != 0 and "other settings" in other.stderr
+
+    from lerobot_tag.attention.report import main as report
+
+    doc = tmp_path / "docs" / "attention.md"
+    report([str(out), "--output", str(doc), "--images", str(tmp_path / "docs" / "images")])
+    text = doc.read_text()
+    assert "prob0.1_seed1" in text and "e11220f4b7f5" in text and "images/attention_scenes.png" in text
+    assert (tmp_path / "docs" / "images" / "attention_profiles.png").is_file()
+
+
+@pytest.mark.slow
+def test_the_demo_writes_its_attention_figure_next_to_its_table(tmp_path):
+    from lerobot_tag import demo
+
+    out = tmp_path / "demo"
+    row = {"is_success": True, "wrong_object": False, "near_miss": False, "process_score": 1.0, "rollout_start": True}
+    for w in ("1", "1.25"):  # finished evaluations: the demo reuses them and runs no lerobot-eval
+        d = out / f"eval_w{w}"
+        d.mkdir(parents=True)
+        (d / "eval_info.json").write_text("{}")
+        (d / "metrics.jsonl").write_text(json.dumps(row) + "\n")
+    demo.main(["--output-dir", str(out), "--checkpoint", str(SHIPPED), "--num-distractors", "3"])
+    assert (out / "demo_results.json").is_file()
+    assert (out / "demo_attention.png").stat().st_size > 10_000
