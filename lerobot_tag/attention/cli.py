@@ -1,6 +1,7 @@
 """``lerobot-tag-attention``: where a TAG policy's action tokens look, on tag_clutter scenes.
 
-    lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100
+    lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100 \
+        --torch_threads=1
 
 For each setting and held-out reset seed (from ``first_seed``, the experiment's ``eval_seed``, so the
 scenes are the first observations of the experiment's evaluation episodes), the first chunk is sampled
@@ -53,7 +54,8 @@ class AttentionConfig:
     output_dir: str = "outputs/attention/tag_pi0_tiny_reach"
     device: str = "cpu"
     # torch intra-op threads (None: torch's default). 1 suits the tiny model on a shared CPU: its ops are too
-    # small to gain from more, and beside other busy processes OpenMP's synchronisation slows each one ~50x.
+    # small to gain from more, and beside other busy processes OpenMP's synchronisation slows each one ~50x
+    # (200 scenes: 5 min 44 s with 2 threads, 24 s with 1, on this project's 2-core VM under load).
     torch_threads: int | None = None
 
     def __post_init__(self) -> None:

@@ -347,10 +347,12 @@ def provenance_lines(run: Run) -> list[str]:
         f"{seeds[0]}-{seeds[-1]}; camera `{c['camera']}`, image {c['image_size']} px, guidance {c['guidance_scale']:g} "
         f"with `{c['uncond_mode']}`, {c['num_inference_steps']} Euler steps, noise seed {c['noise_seed']} + reset "
         f"seed, patch_min_fraction {c['patch_min_fraction']:g}",
-        f"- software: {soft}; {c['torch_threads']} torch threads, {c['machine']}; git commit "
+        f"- software: {soft}; torch threads: {c['torch_threads']}, {c['machine']}; git commit "
         f"`{git['commit']}`, {_package_state(git)}",
         f"- command: `lerobot-tag-attention --policy_path={c['policy_path']} --settings='[{','.join(c['settings'])}]'"
-        f" --first_seed={c['first_seed']} --num_scenes={c['num_scenes']} --output_dir={c['output_dir']}`",
+        f" --first_seed={c['first_seed']} --num_scenes={c['num_scenes']}"
+        + "".join(f" --{k}={c[k]}" for k in ("torch_threads",) if c.get(k) is not None)
+        + f" --output_dir={c['output_dir']}`",
     ]
 
 
@@ -459,7 +461,7 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         "```bash",
         "# per-scene JSON (+ images .npz, a figure for the first scene of each setting), resumable, one tqdm bar",
         "lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100 \\",
-        "  --output_dir=outputs/attention/tag_pi0_tiny_reach",
+        "  --torch_threads=1 --output_dir=outputs/attention/tag_pi0_tiny_reach",
         "# this page and docs/images/attention_{scenes,profiles}.png",
         f"{command}",
         "```", "",
