@@ -23,7 +23,7 @@ from ..experiment.plan import Cell
 from .cli import load_images
 from .stats import bootstrap_mean, compare_groups, paired_difference, wilson
 
-DEFAULT_RUN = "outputs/attention/tag_pi0_tiny_reach"
+DEFAULT_RUN = "experiments/tag_clutter_10k/attention/prob0.1_seed1"
 DEFAULT_RESULTS = "experiments/tag_clutter_10k/results"
 BRANCH_LABELS = {"plain": "w = 1 (plain)", "cond": "guided, cond (real image)", "uncond": "guided, uncond image"}
 
@@ -461,7 +461,7 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         "```bash",
         "# per-scene JSON (+ images .npz, a figure for the first scene of each setting), resumable, one tqdm bar",
         "lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100 \\",
-        "  --torch_threads=1 --output_dir=outputs/attention/tag_pi0_tiny_reach",
+        "  --torch_threads=1 --output_dir=experiments/tag_clutter_10k/attention/prob0.1_seed1",
         "# this page and docs/images/attention_{scenes,profiles}.png",
         f"{command}",
         "```", "",

@@ -31,10 +31,11 @@ def _group_cells(main: list[dict], sweep: list[dict]) -> dict[tuple, list[dict]]
     for (setting, prob), cells in groups.items():
         seeds = {c["train_seed"] for c in cells}
         modes = {c["uncond_mode"] for c in cells if c["guidance_scale"] != 1.0}
+        scales = {c["guidance_scale"] for c in cells} | {1.0}
         have = {(c["train_seed"], c["guidance_scale"], c.get("interval", "all")) for c in cells}
         cells += [c for c in main if c["setting"]["name"] == setting and c["counterfactual_prob"] == prob
                   and c["train_seed"] in seeds and c.get("interval", "all") == "all"
-                  and (c["guidance_scale"] == 1.0 or c["uncond_mode"] in modes)
+                  and c["guidance_scale"] in scales and (c["guidance_scale"] == 1.0 or c["uncond_mode"] in modes)
                   and (c["train_seed"], c["guidance_scale"], "all") not in have]
     return groups
 

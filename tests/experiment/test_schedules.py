@@ -47,14 +47,17 @@ def test_the_schedule_section_stays_apart_from_the_main_tables(tmp_path):
     for seed in (1, 2):
         _cell(tmp_path, 0.1, seed, "d6", 1.0, "background", 0.5)
         _cell(tmp_path, 0.1, seed, "d6", 2.0, "background", 0.6)
+        _cell(tmp_path, 0.1, seed, "d6", 8.0, "background", 0.2)  # a scale the sweep did not run
     _sweep_cell(tmp_path, 1, "d6", 2.0, "first_half", 0.6, first=10)  # same rate, other scenes: +10 / -10
     _sweep_cell(tmp_path, 1, "d6", 2.0, "second_half", 0.3)
     text = write_report(tmp_path, tmp_path / "results.md", tmp_path / "images")
     main, schedules = text.split("## Guidance schedules")
-    assert "| `d6` | 50.0 [39, 61] / 0 | 60.0 [49, 70] / 0 | 1, 2 |" in main  # both seeds, 80 episodes a cell
+    schedules = schedules.split("## Against the paper's claims")[0]
+    assert "| `d6` | 50.0 [39, 61] / 0 | 60.0 [49, 70] / 0 | 20.0 [13, 30] / 0 | 1, 2 |" in main  # both seeds
     assert "first_half" not in main
     assert "training seeds 1\n" in schedules
     rows = {line.split(" | ")[0].strip("| "): line for line in schedules.splitlines() if line.startswith("| ")}
     assert rows["all (every step)"].split(" | ")[1].startswith("60.0 [")
     assert "+10 / -10, p = 1" in rows["first_half (t in (0.5, 1])"]
     assert "+0 / -12" in rows["second_half (t in (0, 0.5])"]
+    assert "w = 8" not in schedules
