@@ -33,7 +33,6 @@ import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -47,6 +46,7 @@ import numpy as np
 
 from lerobot_tag import naming
 from lerobot_tag.datasets import episode_io
+from lerobot_tag.experiment.provenance import cpu_model, git_state
 from lerobot_tag.synthesis import masks as mask_ops
 from lerobot_tag.synthesis.inpaint import available_backends, make_inpainter, minimax_remover_available
 from lerobot_tag.synthesis.metrics import mask_iou, region_scores
@@ -147,28 +147,6 @@ def _json_safe(x):
 
 
 # -- provenance ------------------------------------------------------------------------------------------
-def _git() -> dict:
-    def git(*args):
-        return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True, timeout=30,
-                              check=True).stdout.strip()
-
-    try:
-        return {"commit": git("rev-parse", "HEAD"),
-                "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def provenance() -> dict:
     """What produced the numbers; the load average says whether the frames/s come from a quiet machine."""
     import cv2
@@ -180,9 +158,9 @@ def provenance() -> dict:
         except PackageNotFoundError:
             pass
     return {
-        **_git(),
+        **git_state(REPO),
         "versions": versions,
-        "cpu": _cpu(),
+        "cpu": cpu_model(),
         "cores_available": len(os.sched_getaffinity(0)),
         "opencv_threads": cv2.getNumThreads(),
         "load_average_start": [round(x, 2) for x in os.getloadavg()],
@@ -216,7 +194,7 @@ def record_reference(recipe: RecordRecipe) -> Path:
     ))
     if ds.meta.total_episodes < recipe.episodes:
         sys.exit(f"the expert recorded only {ds.meta.total_episodes} of {recipe.episodes} episodes; rerun to resume.")
-    done.write_text(json.dumps({**asdict(recipe), "command": recipe.command(), **_git(),
+    done.write_text(json.dumps({**asdict(recipe), "command": recipe.command(), **git_state(REPO),
                                 "record_seconds": round(time.perf_counter() - t0, 1)}, indent=2))
     return root
 

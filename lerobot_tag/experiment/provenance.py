@@ -54,7 +54,7 @@ def _versions() -> dict[str, str | None]:
     return out
 
 
-def _git(repo: Path) -> dict:
+def git_state(repo: Path) -> dict:
     """HEAD of the checkout this package runs from (null outside one) and whether tracked files differ from it."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True,
@@ -92,7 +92,7 @@ def environment() -> dict:
     """The software and machine part, the same for every cell of one evaluation stage (measure it once)."""
     return {
         "software": _versions(),
-        "git": _git(Path(__file__).resolve().parent),
+        "git": git_state(Path(__file__).resolve().parent),
         "cpu": cpu_model(),
         "torch_threads": eval_threads(),
         "torch_threads_how": ("torch.get_num_threads() in a child process of the evaluating interpreter, same "

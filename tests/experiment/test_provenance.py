@@ -51,7 +51,7 @@ def test_collect_records_the_checkpoint_the_software_and_the_machine(tmp_path, m
 
 
 def test_git_outside_a_checkout_is_null(tmp_path):
-    assert provenance._git(tmp_path) == {"commit": None, "dirty": None}
+    assert provenance.git_state(tmp_path) == {"commit": None, "dirty": None}
 
 
 def test_report_refuses_one_runs_cells_from_two_checkpoints(tmp_path):
