@@ -50,7 +50,10 @@ def schedule_section(main: list[dict], sweep: list[dict], costs: dict[str, str] 
         "Guidance on part of the denoising steps only (`--policy.guidance_interval=[t_lo,t_hi]`, flow time from "
         "1 = noise to 0; a step starting at t is guided when t_lo < t <= t_hi, the other steps take the cond "
         "velocity and skip the uncond branch). Success % [95% CI] per schedule and scale; `vs every step`: "
-        "scenes gained / lost against every-step guidance at the same scale, exact sign-test p.",
+        "scenes gained / lost against every-step guidance at the same scale, exact sign-test p."
+        + (" `inference cost`: time per action chunk against the plain policy (tag_pi0 tiny, chunk 10, CPU; "
+           "`benchmarks/guidance_overhead.py --schedules`, its newest record in `benchmarks/results/`, with the "
+           "commit and the load average it started at)." if costs else ""),
         "",
     ]
     for (setting, prob), cells in sorted(_group_cells(main, sweep).items()):
