@@ -214,14 +214,8 @@ def run_distributed(cfg: SynthesizeConfig) -> dict | None:
     cfg = _absolute(cfg)
     out_root = Path(cfg.output.root)
     fingerprint = cfg.fingerprint()
-    if (done := runner.finished_report(out_root, fingerprint)) is not None:
-        log.info("%s is already complete; nothing to do.", out_root)
+    if (done := runner.finished_or_free(out_root, fingerprint)) is not None:
         return done
-    if out_root.exists():
-        raise FileExistsError(
-            f"--output.root={out_root} already exists and is not a finished run of these settings. "
-            "Choose a new directory or delete it."
-        )
     if cfg.masks == "dataset" and cfg.dataset.root:  # a dataset without the masks fails here, not in each task
         from lerobot_tag.datasets import episode_io
 

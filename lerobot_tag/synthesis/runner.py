@@ -211,6 +211,20 @@ def finished_report(out_root: Path, fingerprint: dict) -> dict | None:
     return None
 
 
+def finished_or_free(out_root: Path, fingerprint: dict) -> dict | None:
+    """The report when ``out_root`` holds a finished run of these settings (a rerun does nothing), None
+    when it does not exist yet; any other folder there is refused rather than overwritten."""
+    if not out_root.exists():
+        return None
+    if (done := finished_report(out_root, fingerprint)) is not None:
+        log.info("%s is already complete; nothing to do.", out_root)
+        return done
+    raise FileExistsError(
+        f"--output.root={out_root} already exists and is not a finished run of these settings. "
+        "Choose a new directory or delete it."
+    )
+
+
 def partial_path(out_root: Path) -> Path:
     """Where the output is written before it is renamed to ``out_root``, complete."""
     return out_root.parent / f".{out_root.name}.partial"
@@ -221,14 +235,8 @@ def run(cfg: SynthesizeConfig, synthesizer: CounterfactualSynthesizer | None = N
     out_root = Path(cfg.output.root)
     work = WorkDir(cfg.work_dir)
     fingerprint = cfg.fingerprint()
-    if out_root.exists():
-        if (done := finished_report(out_root, fingerprint)) is not None:
-            log.info("%s is already complete; nothing to do.", out_root)
-            return done
-        raise FileExistsError(
-            f"--output.root={out_root} already exists and is not a finished run of these settings. "
-            "Choose a new directory or delete it."
-        )
+    if (done := finished_or_free(out_root, fingerprint)) is not None:
+        return done
     work.lock()
     try:
         return _run_locked(cfg, work, fingerprint, out_root, synthesizer)

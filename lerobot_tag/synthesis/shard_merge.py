@@ -73,14 +73,8 @@ def merge_shards(cfg: SynthesizeConfig) -> dict:
     rebuilds the merge from the shards; rerunning a finished merge does nothing."""
     out_root = Path(cfg.output.root)
     fingerprint = cfg.fingerprint()
-    if (done := runner.finished_report(out_root, fingerprint)) is not None:
-        log.info("%s is already merged; nothing to do.", out_root)
+    if (done := runner.finished_or_free(out_root, fingerprint)) is not None:
         return done
-    if out_root.exists():
-        raise FileExistsError(
-            f"--output.root={out_root} already exists and is not a finished run of these settings. "
-            "Choose a new directory or delete it."
-        )
     shards = [shard_config(cfg, rank) for rank in range(cfg.num_shards)]
     reports = []
     for c in shards:
