@@ -44,7 +44,7 @@ def checkpoint(pretrained_model: Path, output_dir: Path) -> dict:
     }
 
 
-def _versions() -> dict[str, str | None]:
+def software_versions() -> dict[str, str | None]:
     out = {}
     for name in PACKAGES:
         try:
@@ -54,17 +54,22 @@ def _versions() -> dict[str, str | None]:
     return out
 
 
-def git_state(repo: Path) -> dict:
-    """HEAD of the checkout this package runs from (null outside one) and whether tracked files differ from it."""
+def git_state(repo: Path, package: bool = False) -> dict:
+    """HEAD of the checkout this package runs from (null outside one) and whether tracked files differ from it;
+    with ``package``, also whether the package's own files (untracked ones too) do: the code that made the
+    numbers is that commit's only if not."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True,
                               timeout=30).stdout.strip()
     try:
-        commit = git("rev-parse", "HEAD")
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+        state = {"commit": git("rev-parse", "HEAD"),
+                 "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+        if package:
+            package_dir = str(Path(__file__).resolve().parents[1])
+            state["package_dirty"] = bool(git("status", "--porcelain", "--", package_dir))
     except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-    return {"commit": commit, "dirty": dirty}
+        return {"commit": None, "dirty": None, **({"package_dirty": None} if package else {})}
+    return state
 
 
 def cpu_model() -> str:
@@ -91,7 +96,7 @@ def eval_threads() -> int | None:
 def environment() -> dict:
     """The software and machine part, the same for every cell of one evaluation stage (measure it once)."""
     return {
-        "software": _versions(),
+        "software": software_versions(),
         "git": git_state(Path(__file__).resolve().parent),
         "cpu": cpu_model(),
         "torch_threads": eval_threads(),
