@@ -15,8 +15,6 @@ camera's patches is turned into the target's and the distractors' attention shar
 
 import json
 import logging
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -25,6 +23,7 @@ from tqdm import tqdm
 
 from lerobot.configs import parser
 
+from ..atomic import write_atomic
 from .provenance import provenance
 
 # The settings that change a scene's numbers: a rerun into the same output_dir must keep them.
@@ -70,17 +69,6 @@ class AttentionConfig:
     def scene_seeds(self) -> list[int]:
         return list(self.seeds) if self.seeds else list(range(self.first_seed, self.first_seed + self.num_scenes))
 
-
-def write_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_json(path: Path, obj) -> None:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -29,6 +28,8 @@ import numpy as np
 import pyarrow as pa
 import torch
 from PIL import Image
+
+from ..atomic import write_atomic
 
 STORE_DIR = "counterfactual"
 INFO_FILE = "info.json"
@@ -75,11 +76,12 @@ def encode_png(frame: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+def write_table(path: Path, table: pa.Table) -> None:
+    """One episode's stream as an Arrow IPC file, written whole."""
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+    write_atomic(path, sink.getvalue().to_pybytes())
 
 
 class FrameStoreWriter:
@@ -95,7 +97,7 @@ class FrameStoreWriter:
         info_path = store_dir(self.root) / INFO_FILE
         want = {k: {"shape": s} for k, s in self.shapes.items()}
         if not info_path.is_file():
-            _write_atomic(info_path, json.dumps({"streams": want}, indent=2).encode())
+            write_atomic(info_path, json.dumps({"streams": want}, indent=2).encode())
         elif (have := json.loads(info_path.read_text())["streams"]) != want:
             raise ValueError(
                 f"the counterfactual frame store at {info_path.parent} holds {have}, this run would write "
@@ -116,11 +118,7 @@ class FrameStoreWriter:
             if states is not None:
                 columns["state"] = pa.array([np.asarray(s, dtype=np.float32) for s in states],
                                             type=pa.list_(pa.float32()))
-            table = pa.table(columns)
-            sink = pa.BufferOutputStream()
-            with pa.ipc.new_file(sink, table.schema) as writer:
-                writer.write_table(table)
-            _write_atomic(episode_path(self.root, key, episode_index), sink.getvalue().to_pybytes())
+            write_table(episode_path(self.root, key, episode_index), pa.table(columns))
 
 
 class FrameStore:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import copy
 import json
 import logging
-import os
 import shutil
 from pathlib import Path
 
@@ -160,12 +159,4 @@ def renumber_frame_stores(roots: list[Path], dst: Path, repo_id: str) -> None:
                 f"episode {new_ep} starts at {first_index[new_ep]} ({length[new_ep]} frames)."
             )
         table = table.set_column(table.schema.get_field_index("index"), "index", index)
-        _write_table_atomic(frame_store.episode_path(dst, key, new_ep), table)
-
-
-def _write_table_atomic(path: Path, table: pa.Table) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with pa.OSFile(str(tmp), "wb") as sink, pa.ipc.new_file(sink, table.schema) as writer:
-        writer.write_table(table)
-    os.replace(tmp, path)
+        frame_store.write_table(frame_store.episode_path(dst, key, new_ep), table)
