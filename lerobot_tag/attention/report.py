@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiment.cells import wilson
 from ..experiment.plan import Cell
 from .cli import load_images
-from .stats import bootstrap_mean, compare_groups, paired_difference, wilson
+from .stats import bootstrap_mean, compare_groups, paired_difference
 
 DEFAULT_RUN = "experiments/tag_clutter_10k/attention/prob0.1_seed1"
 DEFAULT_RESULTS = "experiments/tag_clutter_10k/results"

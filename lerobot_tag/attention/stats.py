@@ -81,8 +81,3 @@ def compare_groups(yes, no, seed: int = 0) -> Groups | None:
     q = lambda v: (float(np.quantile(v, a)), float(np.quantile(v, 1 - a)))  # noqa: E731
     return Groups(len(yes), len(no), float(yes.mean()), float(no.mean()), float(yes.mean() - no.mean()),
                   *q(diffs), auc(yes, no), *q(aucs), float(stats.mannwhitneyu(yes, no).pvalue))
-
-
-def wilson(k: int, n: int) -> tuple[float, float]:
-    ci = stats.binomtest(k, n).proportion_ci(confidence_level=LEVEL, method="wilson")
-    return float(ci.low), float(ci.high)
