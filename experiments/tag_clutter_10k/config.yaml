@@ -8,6 +8,9 @@
 # docs/results_5k.md).
 output_dir: outputs/experiment10k
 results_dir: experiments/tag_clutter_10k/results
+# Each run's final checkpoint is kept (committed) here once trained, and training and evaluation look here
+# first: outputs/ does not outlive a session (checkpoints/README.md).
+checkpoints_dir: checkpoints/tag_clutter_10k
 docs_path: docs/results.md
 images_dir: docs/images
 # Training data: 600 scripted-expert demonstrations of reach among 4 distinct colours.

@@ -8,6 +8,9 @@
 # arm's. The exact-render arm to compare with is experiments/tag_clutter_10k (same seeds and held-out scenes).
 output_dir: outputs/experiment10k_telea
 results_dir: experiments/tag_clutter_10k_telea/results
+# Each run's final checkpoint is kept (committed) here once trained, and training and evaluation look here
+# first: outputs/ does not outlive a session (checkpoints/README.md).
+checkpoints_dir: checkpoints/tag_clutter_10k_telea
 docs_path: docs/results_telea.md
 images_dir: docs/images/telea
 counterfactual_source: telea

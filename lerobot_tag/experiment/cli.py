@@ -66,6 +66,10 @@ class ExperimentConfig:
     # Other arms of this experiment (label -> its results_dir), compared with this one on its page, seed by seed
     # and scene by scene (experiment/arms.py).
     arms: dict[str, str] = field(default_factory=dict)
+    # Where each run's final checkpoint is kept once trained (``<checkpoints_dir>/<run>``, committed), and
+    # where training and evaluation look first: output_dir does not outlive a session, and a run takes longer
+    # to train than to evaluate. Empty: checkpoints stay in output_dir only.
+    checkpoints_dir: str = ""
     train: TrainSpec = field(default_factory=TrainSpec)
     eval: EvalPlan = field(default_factory=EvalPlan)
     eval_episodes: int = 100
@@ -125,6 +129,16 @@ class ExperimentConfig:
     def train_dir(self, run: TrainRun) -> Path:
         return Path(self.output_dir) / "train" / run.name
 
+    def kept_checkpoint(self, run: TrainRun) -> Path | None:
+        return Path(self.checkpoints_dir) / run.name if self.checkpoints_dir else None
+
+    def checkpoint(self, run: TrainRun) -> Path:
+        """The run's final ``pretrained_model``: the kept copy when there is one, else output_dir's."""
+        kept = self.kept_checkpoint(run)
+        if kept is not None and (kept / "model.safetensors").is_file():
+            return kept
+        return commands.final_checkpoint(self.train_dir(run), self.train.steps)
+
     def train_args(self, run: TrainRun) -> list[str]:
         t = self.train
         return [
@@ -149,7 +163,7 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
     out = Path(cfg.output_dir)
     todo = []
     for run in cfg.runs:
-        ckpt = commands.final_checkpoint(cfg.train_dir(run), cfg.train.steps)
+        ckpt = cfg.checkpoint(run)
         if not (ckpt / "model.safetensors").is_file():
             logger.warning("skipping evaluation of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
@@ -197,8 +211,14 @@ def experiment(cfg: ExperimentConfig) -> None:
                              out / "logs" / f"inpaint_{cfg.train_setting}.log")
     if "train" in cfg.stages:
         for run in cfg.runs:
-            commands.train(cfg.train_dir(run), cfg.train.steps, cfg.train_args(run),
-                           out / "logs" / f"train_{run.name}.log")
+            kept = cfg.kept_checkpoint(run)
+            if kept is not None and (kept / "model.safetensors").is_file():
+                logger.info("%s: trained already, kept at %s", run.name, kept)
+                continue
+            done = commands.train(cfg.train_dir(run), cfg.train.steps, cfg.train_args(run),
+                                  out / "logs" / f"train_{run.name}.log")
+            if kept is not None:
+                commands.archive(done, kept)
     if "eval" in cfg.stages:
         run_eval_stage(cfg)
     if "report" in cfg.stages:

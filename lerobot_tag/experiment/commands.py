@@ -74,6 +74,26 @@ def final_checkpoint(train_dir: Path, steps: int) -> Path:
     return train_dir / "checkpoints" / f"{steps:06d}" / "pretrained_model"
 
 
+def archive(pretrained_model: Path, dest: Path) -> Path:
+    """Copy a finished run's ``pretrained_model`` folder to ``dest`` (a committed folder), so that the run can
+    be evaluated after ``output_dir`` is gone. Written to a sibling first and renamed, so ``dest`` is either
+    absent or complete; the weights' bytes are checked against the source before the rename."""
+    from .provenance import sha256_file
+
+    if (dest / "model.safetensors").is_file():
+        return dest
+    tmp = dest.with_name(f".{dest.name}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(pretrained_model, tmp)
+    if sha256_file(tmp / "model.safetensors") != sha256_file(pretrained_model / "model.safetensors"):
+        shutil.rmtree(tmp)
+        raise SystemExit(f"copying {pretrained_model} to {dest} changed its weights; nothing was kept")
+    shutil.rmtree(dest, ignore_errors=True)  # an earlier copy without weights
+    tmp.rename(dest)
+    print(f"  kept {pretrained_model} as {dest}", flush=True)
+    return dest
+
+
 def train(train_dir: Path, steps: int, train_args: list[str], log: Path) -> Path:
     """``lerobot-train``; resumes from ``checkpoints/last`` when an earlier run was cut off."""
     done = final_checkpoint(train_dir, steps)

@@ -35,11 +35,13 @@ def sha256_file(path: Path) -> str:
 
 
 def checkpoint(pretrained_model: Path, output_dir: Path) -> dict:
-    """The weights' and the training config's sha256, and the checkpoint's path relative to ``output_dir``."""
+    """The weights' and the training config's sha256, and the checkpoint's path: relative to ``output_dir``
+    when it lies there, else as given (a kept checkpoint, relative to the repository)."""
     pretrained_model, output_dir = Path(pretrained_model), Path(output_dir)
+    inside = pretrained_model.resolve().is_relative_to(output_dir.resolve())
+    path = Path(os.path.relpath(pretrained_model, output_dir)) if inside else pretrained_model
     return {
-        "checkpoint": {"sha256": sha256_file(pretrained_model / "model.safetensors"),
-                       "path": Path(os.path.relpath(pretrained_model, output_dir)).as_posix()},
+        "checkpoint": {"sha256": sha256_file(pretrained_model / "model.safetensors"), "path": path.as_posix()},
         "train_config_sha256": sha256_file(pretrained_model / "train_config.json"),
     }
 
