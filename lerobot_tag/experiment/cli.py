@@ -130,12 +130,13 @@ class ExperimentConfig:
         return Path(self.output_dir) / "train" / run.name
 
     def kept_checkpoint(self, run: TrainRun) -> Path | None:
+        """Where the run's final checkpoint is kept (None: it is not)."""
         return Path(self.checkpoints_dir) / run.name if self.checkpoints_dir else None
 
     def checkpoint(self, run: TrainRun) -> Path:
         """The run's final ``pretrained_model``: the kept copy when there is one, else output_dir's."""
         kept = self.kept_checkpoint(run)
-        if kept is not None and (kept / "model.safetensors").is_file():
+        if commands.has_weights(kept):
             return kept
         return commands.final_checkpoint(self.train_dir(run), self.train.steps)
 
@@ -164,7 +165,7 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
     todo = []
     for run in cfg.runs:
         ckpt = cfg.checkpoint(run)
-        if not (ckpt / "model.safetensors").is_file():
+        if not commands.has_weights(ckpt):
             logger.warning("skipping evaluation of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
         todo += [(run, ckpt, s, c) for s, c in cfg.eval.cells(run)
@@ -212,7 +213,7 @@ def experiment(cfg: ExperimentConfig) -> None:
     if "train" in cfg.stages:
         for run in cfg.runs:
             kept = cfg.kept_checkpoint(run)
-            if kept is not None and (kept / "model.safetensors").is_file():
+            if commands.has_weights(kept):
                 logger.info("%s: trained already, kept at %s", run.name, kept)
                 continue
             done = commands.train(cfg.train_dir(run), cfg.train.steps, cfg.train_args(run),

@@ -74,13 +74,17 @@ def final_checkpoint(train_dir: Path, steps: int) -> Path:
     return train_dir / "checkpoints" / f"{steps:06d}" / "pretrained_model"
 
 
+def has_weights(pretrained_model: Path | None) -> bool:
+    return pretrained_model is not None and (pretrained_model / "model.safetensors").is_file()
+
+
 def archive(pretrained_model: Path, dest: Path) -> Path:
     """Copy a finished run's ``pretrained_model`` folder to ``dest`` (a committed folder), so that the run can
     be evaluated after ``output_dir`` is gone. Written to a sibling first and renamed, so ``dest`` is either
     absent or complete; the weights' bytes are checked against the source before the rename."""
     from .provenance import sha256_file
 
-    if (dest / "model.safetensors").is_file():
+    if has_weights(dest):
         return dest
     tmp = dest.with_name(f".{dest.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -97,7 +101,7 @@ def archive(pretrained_model: Path, dest: Path) -> Path:
 def train(train_dir: Path, steps: int, train_args: list[str], log: Path) -> Path:
     """``lerobot-train``; resumes from ``checkpoints/last`` when an earlier run was cut off."""
     done = final_checkpoint(train_dir, steps)
-    if (done / "model.safetensors").is_file():
+    if has_weights(done):
         return done
     last = train_dir / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
     if last.is_file():
@@ -107,7 +111,7 @@ def train(train_dir: Path, steps: int, train_args: list[str], log: Path) -> Path
         shutil.rmtree(train_dir, ignore_errors=True)  # cut off before its first checkpoint
         cmd = [str(BIN / "lerobot-train"), *train_args, f"--steps={steps}", f"--output_dir={train_dir}"]
     run_cli(cmd, log, append=True)  # a resumed run keeps the earlier part of its log
-    if not (done / "model.safetensors").is_file():
+    if not has_weights(done):
         raise SystemExit(f"lerobot-train finished without {done}; see {log}")
     return done
 
