@@ -87,6 +87,8 @@ def arm_section(exact_dir: Path, other_dir: Path, label: str, command: str) -> l
             guidance = ("", "") if scale == 1.0 else (
                 _vs(arm(e_cells, w1, use), ex_shown), _vs(arm(o_cells, w1, use), ot))
             seed_label = f"{len(use)} seeds" if seed == "all" else str(seed)
+            if seed == "all" and len(both) < len(use):  # the exact arm lacks some of them: say which it has
+                seed_label += f" (exact: {', '.join(map(str, both)) or 'none'})"
             lines.append(f"| `{setting}` | {name} | {seed_label} | {_pct(ex_shown)} | {_pct(ot)} | {_vs(ex, ot)} | "
                          f"{guidance[0]} | {guidance[1]} |")
             if scale == 1.0:
