@@ -35,3 +35,15 @@ def test_arm_section_says_how_to_run_an_arm_not_yet_evaluated(tmp_path):
     (tmp_path / "exact").mkdir()
     lines = arm_section(tmp_path / "exact", tmp_path / "telea", "Telea", "lerobot-tag-experiment --config_path=x")
     assert "Not evaluated yet: `lerobot-tag-experiment --config_path=x`" in lines[2]
+
+
+def test_a_pooled_row_says_which_seeds_the_exact_arm_lacks(tmp_path):
+    exact, telea = tmp_path / "exact", tmp_path / "telea"
+    for seed in (1, 2):
+        _cell(exact, 0.1, seed, "near", 1.0, None, 0.5)
+        _cell(telea, 0.1, seed, "near", 1.0, None, 0.5)
+        _cell(telea, 0.1, seed, "near", 2.0, "background", 0.4)
+    _cell(exact, 0.1, 1, "near", 2.0, "background", 0.6)  # the exact arm has w = 2 on seed 1 only
+    text = "\n".join(arm_section(exact, telea, "Telea", "lerobot-tag-experiment ..."))
+    assert "| `near` | w = 2, background | 2 seeds (exact: 1) | 60 | 40 |" in text
+    assert "| `near` | w = 1 | 2 seeds | 50 | 50 |" in text  # both arms have both seeds: no remark
