@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+from .provenance import sha256_file
+
 BIN = Path(sys.executable).parent
 
 
@@ -82,8 +84,6 @@ def archive(pretrained_model: Path, dest: Path) -> Path:
     """Copy a finished run's ``pretrained_model`` folder to ``dest`` (a committed folder), so that the run can
     be evaluated after ``output_dir`` is gone. Written to a sibling first and renamed, so ``dest`` is either
     absent or complete; the weights' bytes are checked against the source before the rename."""
-    from .provenance import sha256_file
-
     if has_weights(dest):
         return dest
     tmp = dest.with_name(f".{dest.name}.partial")

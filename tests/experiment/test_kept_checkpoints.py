@@ -9,14 +9,12 @@ from pathlib import Path
 from lerobot_tag.experiment import cli, commands, provenance
 from lerobot_tag.experiment.plan import TrainRun
 
-REPO = Path(__file__).resolve().parents[2]
+from .test_provenance import _checkpoint
 
 
 def _pretrained(folder: Path, weights: bytes = b"weights") -> Path:
-    folder.mkdir(parents=True)
-    (folder / "model.safetensors").write_bytes(weights)
-    (folder / "train_config.json").write_text('{"seed": 2}\n')
-    (folder / "config.json").write_text('{"type": "tag_pi0"}\n')
+    """test_provenance's checkpoint folder, with the policy config a pretrained_model folder also has."""
+    (_checkpoint(folder, weights) / "config.json").write_text('{"type": "tag_pi0"}\n')
     return folder
 
 
