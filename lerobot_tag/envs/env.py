@@ -26,7 +26,15 @@ from lerobot.envs.utils import NEW_ROLLOUT_OPTION
 from .. import naming
 from .inpainted_background import check_background_source, inpaint_background
 from .metrics import EpisodeMetrics, StepState
-from .perturbations import CameraPose, Defaults, Targets, add_noise, apply_model_perturbations, sensor_noise
+from .perturbations import (
+    NOISE_SIGMA,
+    CameraPose,
+    Defaults,
+    Targets,
+    add_noise,
+    apply_model_perturbations,
+    sensor_noise,
+)
 from .scene import FRONT_FOVY, FRONT_LOOKAT, FRONT_POS, GRIPPER_QUAT, SceneIds, build_model, set_box_half_size
 from .tasks import (
     ACTION_DIM,
@@ -146,6 +154,7 @@ class TagClutterEnv(gym.Env):
         self._metrics = EpisodeMetrics(self.family)
         self._steps = 0
         self._episode_seed = 0
+        self._perturbation: dict[str, float] = {}  # what this episode's perturbation drew (empty: none)
         self._rollout_start = False
         self._last_front: np.ndarray | None = None
 
@@ -312,9 +321,10 @@ class TagClutterEnv(gym.Env):
             offset = tuple(shift_rng.uniform(-1, 1, size=2) * np.array(LAYOUT_SHIFT) * s)
         self.layout = sample_layout(layout_rng, self.family, self.num_distractors, self.palette, spread, offset)
         self.task_description = instruction(self.family, self.layout.target)
-        apply_model_perturbations(
+        drawn = apply_model_perturbations(
             self.model, self.targets, self.defaults, self.suites, self.perturbation_strength, perturb_rng
         )
+        self._perturbation = self._drawn(drawn, spread, offset)
 
         mujoco.mj_resetData(self.model, self.data)
         for joint, value in BASE_SLIDES.items():
@@ -372,8 +382,23 @@ class TagClutterEnv(gym.Env):
             zone=None if self.layout is None else self.layout.zone,
         )
 
+    def _drawn(self, model_draws: dict[str, float], spread: float, offset: tuple[float, float]) -> dict[str, float]:
+        """What this episode's perturbation drew, for ``info`` and the metrics rows (as tag_libero
+        gives it), so that a failure can be traced to the camera shift or light gain that caused it."""
+        if not self.suites:
+            return {}
+        drawn = {"episode_seed": float(self._episode_seed), **{k: float(v) for k, v in model_draws.items()}}
+        if "layout" in self.suites:
+            drawn.update(layout_spread=float(spread), layout_dx=float(offset[0]), layout_dy=float(offset[1]))
+        if "noise" in self.suites:
+            drawn["noise_sigma"] = NOISE_SIGMA * self.perturbation_strength
+        return drawn
+
     def _info(self) -> dict:
-        return self._metrics.info()
+        info = self._metrics.info()
+        if self._perturbation and self._steps == 0:
+            info["perturbation"] = dict(self._perturbation)
+        return info
 
     def _log_episode(self, info: dict) -> None:
         """Append the episode's metrics to ``metrics_path`` (lerobot-eval only aggregates success
@@ -386,8 +411,10 @@ class TagClutterEnv(gym.Env):
             "instruction": self.task_description,
             "steps": self._steps,
             "rollout_start": self._rollout_start,
-            **{k: (bool(v) if isinstance(v, bool) else float(v)) for k, v in info.items()},
+            **{k: (bool(v) if isinstance(v, bool) else float(v)) for k, v in info.items() if k != "perturbation"},
         }
+        if self._perturbation:
+            row["perturbation"] = self._perturbation
         path = Path(self.metrics_path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "a") as f:  # one short line per write: safe across async workers

@@ -1,6 +1,8 @@
 """The shared perturbation code: the draw stream the committed tag_clutter results were made with, and
 each reset starting from the model's defaults."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -46,3 +48,30 @@ def test_a_reset_without_perturbation_restores_every_default(make_tag_env, seed)
     env.reset(seed=seed)
     for f in fields:
         np.testing.assert_array_equal(getattr(m, f), before[f], err_msg=f)
+
+
+def test_reset_info_and_metrics_row_report_what_was_drawn(make_tag_env, tmp_path):
+    metrics = tmp_path / "m.jsonl"
+    env = make_tag_env(task="reach", perturbation="camera,layout,noise", image_size=48, metrics_path=str(metrics),
+                       episode_length=2)
+    base_pos = env.targets.camera_pose.pos
+    _, info = env.reset(seed=3)
+    drawn = info["perturbation"]
+    cam = env.targets.camera
+    # the reported shift is the one the model's camera received
+    np.testing.assert_allclose(env.model.cam_pos[cam] - base_pos, [drawn["cam_dx"], drawn["cam_dy"], drawn["cam_dz"]])
+    assert drawn["fovy"] == pytest.approx(float(env.model.cam_fovy[cam]))
+    assert drawn["episode_seed"] == env._episode_seed
+    assert 0 < drawn["layout_spread"] < 1 and drawn["noise_sigma"] == pytest.approx(6.0)
+    assert "light_gain" not in drawn  # lighting is off
+    for _ in range(2):
+        _, _, _, _, step_info = env.step(np.zeros(4))
+    assert "perturbation" not in step_info  # reported once, at the reset, as tag_libero does
+    (row,) = [json.loads(line) for line in metrics.read_text().splitlines()]
+    assert row["perturbation"] == drawn
+
+
+def test_no_perturbation_reports_nothing(make_tag_env):
+    env = make_tag_env(task="reach", image_size=48)
+    _, info = env.reset(seed=3)
+    assert "perturbation" not in info
