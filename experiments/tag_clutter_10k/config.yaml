@@ -30,6 +30,10 @@ counterfactual_probs: [0.1, 0.0]
 # The same recipe with Telea-inpainted counterfactuals (erased frames and background), compared on this page.
 arms:
   Telea: experiments/tag_clutter_10k_telea/results
+# The same recipe on the other bases (policy type -> results_dir), compared on this page (experiment/bases.py).
+bases:
+  tag_pi05: experiments/tag_clutter_10k_pi05/results
+  tag_smolvla: experiments/tag_clutter_10k_smolvla/results
 train:
   steps: 10000
   batch_size: 32

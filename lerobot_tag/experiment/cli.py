@@ -1,4 +1,4 @@
-"""``lerobot-tag-experiment``: record -> train (seeds x counterfactual_prob) -> evaluate cells -> report.
+"""``lerobot-tag-experiment``: record -> train (seeds x counterfactual_prob) -> sensitivity -> evaluate -> report.
 
 Every step is a project or LeRobot CLI (``lerobot-tag-record``, ``lerobot-train``, ``lerobot-eval``);
 each is skipped when its output exists and training resumes from its last checkpoint, so the
@@ -13,6 +13,7 @@ without ``--config_path`` never writes into a committed recipe's results or page
 """
 
 
+import json
 import logging
 import platform
 import time
@@ -25,7 +26,8 @@ from ..envs.inpainted_background import BACKGROUND_SOURCES
 from . import commands, provenance
 from .plan import DEFAULT_POLICY_TYPE, EvalPlan, TrainRun, parse_setting
 
-STAGES = ("record", "train", "eval", "report")
+STAGES = ("record", "train", "sensitivity", "eval", "report")
+SENSITIVITY_EPISODES = 20
 POLICY_TYPES = ("tag_pi0", "tag_pi05", "tag_smolvla")
 logger = logging.getLogger(__name__)
 
@@ -66,6 +68,9 @@ class ExperimentConfig:
     # Other arms of this experiment (label -> its results_dir), compared with this one on its page, seed by seed
     # and scene by scene (experiment/arms.py).
     arms: dict[str, str] = field(default_factory=dict)
+    # The same recipe trained on other policy types (policy type -> its results_dir), compared with this one on
+    # its page (experiment/bases.py).
+    bases: dict[str, str] = field(default_factory=dict)
     # Where each run's final checkpoint is kept once trained (``<checkpoints_dir>/<run>``, committed), and
     # where training and evaluation look first: output_dir does not outlive a session, and a run takes longer
     # to train than to evaluate. Empty: checkpoints stay in output_dir only.
@@ -96,6 +101,9 @@ class ExperimentConfig:
         bad = [t for t in self.policy_types if t not in POLICY_TYPES]
         if bad or not self.policy_types:
             raise ValueError(f"policy_types={self.policy_types}: use a non-empty subset of {list(POLICY_TYPES)}.")
+        bad = [t for t in self.bases if t not in POLICY_TYPES]
+        if bad:
+            raise ValueError(f"bases={list(self.bases)}: each key is a policy type, one of {list(POLICY_TYPES)}.")
         if self.counterfactual_source not in BACKGROUND_SOURCES:
             raise ValueError(f"counterfactual_source={self.counterfactual_source!r}: use one of "
                              f"{list(BACKGROUND_SOURCES)} (render: exact; telea, ns: OpenCV inpainting).")
@@ -156,6 +164,36 @@ class ExperimentConfig:
 
 def result_path(cfg: ExperimentConfig, run: TrainRun, setting: str, cell: str) -> Path:
     return Path(cfg.results_dir) / run.name / setting / f"{cell}.json"
+
+
+def sensitivity_path(cfg: ExperimentConfig, run: TrainRun) -> Path:
+    return Path(cfg.results_dir) / run.name / "sensitivity.json"
+
+
+def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
+    """Whether each trained run reads its instruction (experiment/sensitivity.py), one JSON per run next to its
+    cells, so that the page reports a run that does not ground as such instead of hiding it in a pool. A run
+    whose checkpoint changed since it was measured is measured again."""
+    from .sensitivity import measure
+
+    for run in cfg.runs:
+        ckpt, path = cfg.checkpoint(run), sensitivity_path(cfg, run)
+        if not commands.has_weights(ckpt):
+            logger.warning("skipping the sensitivity of %s: no final checkpoint at %s yet", run.name, ckpt)
+            continue
+        source = provenance.checkpoint(ckpt, Path(cfg.output_dir))
+        if path.is_file() and provenance.checkpoint_sha(json.loads(path.read_text())) == source["checkpoint"]["sha256"]:
+            continue
+        result = measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES, seed=cfg.eval_seed,
+                         background_source=cfg.counterfactual_source)
+        commands.write_json_atomic(path, {
+            "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
+            "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source, **result,
+            "provenance": {"status": "recorded", **source, **provenance.environment()},
+        })
+        logger.info("%s %s its instruction (change %.2f of the chunk norm)", run.name,
+                    "reads" if result["grounds"] else "does NOT read",
+                    result["instruction_change"] / result["chunk_norm"])
 
 
 def run_eval_stage(cfg: ExperimentConfig) -> None:
@@ -220,6 +258,8 @@ def experiment(cfg: ExperimentConfig) -> None:
                                   out / "logs" / f"train_{run.name}.log")
             if kept is not None:
                 commands.archive(done, kept)
+    if "sensitivity" in cfg.stages:
+        run_sensitivity_stage(cfg)
     if "eval" in cfg.stages:
         run_eval_stage(cfg)
     if "report" in cfg.stages:

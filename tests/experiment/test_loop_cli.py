@@ -44,7 +44,7 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     assert "Resuming" in train_log or "resum" in train_log.lower()
     assert "lerobot-tag-record" not in second.stdout  # the dataset was kept
 
-    results = sorted(p.relative_to(tmp_path / "results").as_posix() for p in (tmp_path / "results").rglob("*.json"))
+    results = sorted(p.relative_to(tmp_path / "results").as_posix() for p in (tmp_path / "results").glob("*/*/*.json"))
     assert results == [
         "prob0.5_seed7/d6/w1.25_background.json",
         "prob0.5_seed7/nominal/w1.25_background.json",
@@ -71,14 +71,23 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     assert set(source["software"]) == {"lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag"}
     assert all(source["software"].values()) and source["cpu"] and source["torch_threads"] >= 1
 
+    # the sensitivity stage measured whether the run reads its instruction, from the same checkpoint
+    sens_path = tmp_path / "results" / "prob0.5_seed7" / "sensitivity.json"
+    sens = json.loads(sens_path.read_text())
+    assert sens["provenance"]["checkpoint"] == source["checkpoint"] and sens["policy_type"] == "tag_pi0"
+    assert sens["episodes"] == 20 and isinstance(sens["grounds"], bool) and sens["chunk_norm"] > 0
+
     report = (tmp_path / "docs" / "results.md").read_text()
+    assert "## Does each run read its instruction?" in report and "| prob0.5_seed7 |" in report
     assert "### Guidance sweep: `nominal`" in report and "| `d6` |" in report
     assert (tmp_path / "docs" / "images" / "results_guidance_scale.png").is_file()
     assert f"| prob0.5_seed7 | 6 | `{source['checkpoint']['sha256'][:12]}` |" in report
 
     # Nothing is redone on a rerun.
-    third = run_experiment(tmp_path, "--train.steps=4", "--stages=[record,train,eval]")
+    measured = sens_path.stat().st_mtime_ns
+    third = run_experiment(tmp_path, "--train.steps=4", "--stages=[record,train,sensitivity,eval]")
     assert third.returncode == 0 and "$ " not in third.stdout, third.stdout[-2000:]
+    assert sens_path.stat().st_mtime_ns == measured  # the same checkpoint is not measured twice
 
 
 @pytest.mark.slow

@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from lerobot_tag.experiment.cli import ExperimentConfig
@@ -95,3 +97,26 @@ def test_a_results_folder_pools_one_policy_type(tmp_path):
         path.write_text(json.dumps({"run": run, **extra}))
     with pytest.raises(ValueError, match=r"several policy_types \(\['tag_pi0', 'tag_pi05'\]\)"):
         load_cells(tmp_path)
+
+
+@pytest.mark.parametrize("recipe", sorted(p.parent.name for p in Path(__file__).resolve().parents[2].glob(
+    "experiments/*/config.yaml")))
+def test_every_committed_recipe_parses(recipe):
+    """What ``--config_path`` reads: draccus refuses a key the config lacks, so a recipe that fails here fails
+    for its users too."""
+    import draccus
+
+    path = Path(__file__).resolve().parents[2] / "experiments" / recipe / "config.yaml"
+    with open(path) as f:
+        cfg = draccus.load(ExperimentConfig, f)
+    assert cfg.results_dir == f"experiments/{recipe}/results"
+    if recipe in ("tag_clutter_10k_pi05", "tag_clutter_10k_smolvla"):  # the bases experiment's cells
+        (policy_type,) = cfg.policy_types
+        assert policy_type == "tag_" + recipe.rsplit("_", 1)[1]
+        assert [r.name for r in cfg.runs][:2] == [f"{policy_type}_prob0.1_seed1", f"{policy_type}_prob0.1_seed2"]
+        cells = cfg.eval.cells(cfg.runs[0])
+        assert len(cells) == 2 * (1 + 4 * 3) + 2 * 2
+        assert {c.name for s, c in cells if s.name == "lookalike"} == {"w1", "w1.25_background"}
+        assert len(cfg.eval.cells(TrainRun(0.0, 1, policy_type))) == 4  # the baseline: w = 1 per setting
+    with pytest.raises(ValueError, match="each key is a policy type"):
+        ExperimentConfig(bases={"pi05": "x"})

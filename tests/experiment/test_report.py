@@ -209,3 +209,20 @@ def test_summary_counts_settings_and_scenes(results, tmp_path):
     assert "wrong object lower with the CIs apart in 1 of 2 settings" in summary  # the swap on nominal
     assert "peaks at w = `nominal` background 1.25; `nominal` erase 1.25" in summary
     assert "static higher in 1, tied in 0, lower in 0 of 1 sweeps; the CIs apart in 0." in summary
+
+
+def test_grounding_table_names_the_runs_that_do_not_read_their_instruction(results):
+    from lerobot_tag.experiment.grounding import grounding_section
+
+    assert "Not measured yet" in "\n".join(grounding_section(results, "lerobot-tag-experiment"))
+    for seed, change in ((1, 2.9), (2, 0.4)):
+        (results / f"prob0.1_seed{seed}" / "sensitivity.json").write_text(json.dumps({
+            "run": f"prob0.1_seed{seed}", "policy_type": "tag_pi0", "counterfactual_prob": 0.1, "train_seed": seed,
+            "chunk_norm": 3.8, "instruction_change": change, "grounds": change >= 0.3 * 3.8,
+            "provenance": {"checkpoint": {"sha256": f"{seed}" * 64}}}))
+    text = "\n".join(grounding_section(results, "lerobot-tag-experiment"))
+    assert "| prob0.1_seed1 | tag_pi0 | 0.1 | 1 | 3.80 | 2.90 | 0.76 | yes | `111111111111` |" in text
+    assert "| prob0.1_seed2 | tag_pi0 | 0.1 | 2 | 3.80 | 0.40 | 0.11 | **no** | `222222222222` |" in text
+    # the page carries it, and its cells still load (sensitivity.json is not a cell)
+    page = write_report(results, results / "page.md", results / "img")
+    assert "## Does each run read its instruction?" in page and "| **no** |" in page

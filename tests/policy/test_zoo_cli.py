@@ -12,6 +12,8 @@ import torch
 
 from lerobot.policies.factory import get_policy_class
 
+from lerobot_tag.experiment.sensitivity import GROUNDING_RATIO, measure
+
 from .dataset_helpers import write_dataset
 from .test_train_cli import run_train
 
@@ -50,3 +52,10 @@ def test_lerobot_train_then_guided_lerobot_eval_on_tag_clutter(kit, tmp_path):
     erase[-1] = f"--output_dir={tmp_path / 'eval_erase'}"
     ev = subprocess.run(erase, capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
     assert ev.returncode != 0 and "observation.images.front_erased" in ev.stdout + ev.stderr
+
+    # The experiment's grounding check loads the checkpoint whatever its type, and guidance moves its chunk.
+    sens = measure(str(ckpt), episodes=2, scales=(1.0, 2.0), modes=("background",))
+    assert sens["policy_type"] == kit.type and sens["episodes"] == 2
+    assert sens["guidance_change"]["background"]["1"] == pytest.approx(0.0, abs=1e-6)
+    assert sens["guidance_change"]["background"]["2"] > 1e-4
+    assert sens["grounds"] == (sens["instruction_change"] >= GROUNDING_RATIO * sens["chunk_norm"])

@@ -1,0 +1,138 @@
+"""TAG on several bases side by side: the same recipe trained on tag_pi0, tag_pi05 and tag_smolvla.
+
+Each base has its own results folder (one page pools one policy type); this section reads them all and puts
+the questions of the tag_pi0 page to each base under the same protocol: unguided success, the best guided
+cell, wrong-object executions, guidance at the paper's w = 1.25 against w = 1, and the swap (prob 0.1 against
+the baseline 0, both unguided), every comparison scene by scene with the exact sign test. A base's seeds are
+pooled only over the seeds that have every cell compared (as on each base's own page), and each seed's
+success is given beside the pool, so that a seed that does not ground is seen as such.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .cells import CellStats, load_cells, matched_seeds, paired, pool, split_schedule_sweep
+
+SETTINGS = ("d6", "near", "nominal", "lookalike")
+PAPER_SCALE = 1.25
+
+
+def _sign(p: float) -> str:
+    return "< 1e-4" if p < 1e-4 else f"{p:.2g}"
+
+
+def _vs(before: CellStats | None, after: CellStats | None, key: str = "is_success") -> str:
+    if before is None or after is None:
+        return "-"
+    d = paired(before, after, key)
+    return f"+{d.gained} / -{d.lost} (p {_sign(d.p_value)})" if d.pairs else "-"
+
+
+def _find(stats: list[CellStats], setting: str, prob: float, scale: float, mode: str | None) -> CellStats | None:
+    return next((s for s in stats if (s.setting, s.prob, s.scale, s.mode) == (setting, prob, scale, mode)
+                 and s.guided_steps == "all"), None)
+
+
+def _per_seed(s: CellStats) -> str:
+    return " / ".join(f"{100 * s.per_seed_success[k]:.0f}" for k in sorted(s.per_seed_success))
+
+
+def base_stats(results_dir: Path) -> list[CellStats] | None:
+    """A base's every-step cells, pooled over its matched seeds; None while it has no cells."""
+    if not any(Path(results_dir).glob("*/*/*.json")):
+        return None
+    main, _ = split_schedule_sweep(load_cells(Path(results_dir)))
+    return pool(matched_seeds(main)[0])
+
+
+def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]:
+    """The table rows of one base: one per setting it has an unguided cell of."""
+    rows = []
+    for setting in SETTINGS:
+        w1 = _find(stats, setting, prob, 1.0, None)
+        if w1 is None:
+            continue
+        guided = [s for s in stats if s.setting == setting and s.prob == prob and s.scale != 1.0
+                  and s.guided_steps == "all"]
+        best = max(guided, key=lambda s: (s.rate("is_success"), -s.scale), default=None)
+        best_txt = "-" if best is None else f"{100 * best.rate('is_success'):.0f} ({best.label})"
+        paper = _find(stats, setting, prob, PAPER_SCALE, "background")
+        base0 = _find(stats, setting, 0.0, 1.0, None)
+        base0_txt = "-" if base0 is None else f"{100 * base0.rate('is_success'):.0f}"
+        rows.append(
+            f"| `{setting}` | {base} | {len(w1.seeds)} | {100 * w1.rate('is_success'):.0f} ({_per_seed(w1)}) | "
+            f"{best_txt} | {100 * w1.rate('wrong_object'):.0f} | {_vs(w1, paper)} | {_vs(w1, paper, 'wrong_object')} | "
+            f"{base0_txt} | {_vs(base0, w1)} |")
+    return rows
+
+
+def plot_bases(all_stats: dict[str, list[CellStats]], path: Path, mode: str = "background") -> bool:
+    """Success against the guidance scale, one line per base, one panel per setting with a sweep."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = [s for s in SETTINGS if any(
+        sum(c.setting == s and c.prob > 0 and c.scale != 1.0 and c.mode == mode for c in stats) > 1
+        for stats in all_stats.values())]
+    if not settings:
+        return False
+    fig, axes = plt.subplots(1, len(settings), figsize=(5.5 * len(settings), 4), squeeze=False)
+    for ax, setting in zip(axes[0], settings, strict=True):
+        for base, stats in all_stats.items():
+            curve = sorted((c for c in stats if c.setting == setting and c.prob > 0 and c.guided_steps == "all"
+                            and (c.scale == 1.0 or c.mode == mode)), key=lambda c: c.scale)
+            if len(curve) < 2:
+                continue
+            y = [100 * c.rate("is_success") for c in curve]
+            err = [[100 * c.rate("is_success") - 100 * c.interval("is_success")[0] for c in curve],
+                   [100 * c.interval("is_success")[1] - 100 * c.rate("is_success") for c in curve]]
+            ax.errorbar([c.scale for c in curve], y, yerr=err, marker="o", capsize=3,
+                        label=f"{base} ({len(curve[0].seeds)} seeds)")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"guidance scale w ({mode}; log)")
+        ax.set_ylabel("success % (95% Wilson CI)")
+        ax.set_title(setting)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def bases_section(bases: dict[str, Path], image: Path | None = None, image_link: str | None = None,
+                  commands: dict[str, str] | None = None) -> list[str]:
+    """Markdown lines comparing the bases (policy type -> results folder); each base without cells gets the
+    command that makes them. ``image`` is where the scale-curve plot goes, ``image_link`` how the page links it."""
+    title = "## Does TAG's effect depend on the base?"
+    all_stats = {base: base_stats(Path(d)) for base, d in bases.items()}
+    measured = {b: s for b, s in all_stats.items() if s}
+    lines = [title, ""]
+    missing = [b for b in bases if b not in measured]
+    if not measured or len(measured) < 2:
+        lines.append("Not enough bases evaluated yet to compare (this needs two).")
+    for b in missing:
+        command = (commands or {}).get(b, "")
+        lines.append(f"- {b}: not evaluated yet" + (f": `{command}` trains and evaluates it." if command else "."))
+    if len(measured) < 2:
+        return lines + [""]
+    lines += [
+        "", "The same 600 demonstrations, training recipe and held-out scenes for every base, tiny size, "
+        "counterfactual prob 0.1 unless a column says otherwise. `unguided`: success % at w = 1, pooled (each "
+        "seed's); `best guided`: the best every-step cell; `w = 1.25 vs w = 1`: scenes the paper's guidance "
+        "gained / lost (success, then wrong object), background; `swap`: w = 1 of prob 0.1 against the "
+        "baseline prob 0, scene by scene. p: exact sign test.", "",
+        "| setting | base | seeds | unguided | best guided | wrong object (w = 1) | w = 1.25 vs w = 1: success | "
+        "w = 1.25 vs w = 1: wrong object | baseline (prob 0) | swap vs baseline |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows = {b: base_rows(b, s) for b, s in measured.items()}
+    for setting in SETTINGS:
+        lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
+    lines.append("")
+    if image is not None and plot_bases(measured, image):
+        lines += [f"![success against the guidance scale, per base]({image_link or image})", ""]
+    return lines
