@@ -113,7 +113,7 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     lines = [title, ""]
     missing = [b for b in bases if b not in measured]
     if not measured or len(measured) < 2:
-        lines.append("Not enough bases evaluated yet to compare (this needs two).")
+        lines += ["Not enough bases evaluated yet to compare (this needs two).", ""]
     for b in missing:
         command = (commands or {}).get(b, "")
         lines.append(f"- {b}: not evaluated yet" + (f": `{command}` trains and evaluates it." if command else "."))

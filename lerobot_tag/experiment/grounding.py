@@ -20,20 +20,24 @@ def load_sensitivity(results_dir: Path) -> list[dict]:
     return sorted(records, key=lambda r: (r["policy_type"], -r["counterfactual_prob"], r["train_seed"]))
 
 
-def grounding_section(results_dir: Path, command: str) -> list[str]:
-    """Markdown lines: one row per measured run; a line with the command while none is measured."""
+def grounding_section(results_dir: Path, command: str, runs: list[str] = ()) -> list[str]:
+    """Markdown lines: one row per measured run, then the ``runs`` with cells but no measurement; a line with the
+    command while none is measured."""
     title = "## Does each run read its instruction?"
     records = load_sensitivity(results_dir)
+    unmeasured = sorted(set(runs) - {r["run"] for r in records})
+    missing = [f"Not measured: {', '.join(unmeasured)} (the checkpoint their cells came from is not kept; "
+               "a run's cells and its measurement must come from one checkpoint).", ""] if unmeasured else []
     if not records:
         return [title, "", f"Not measured yet: `{command} --stages='[sensitivity,report]'` measures every trained run.",
-                ""]
+                "", *missing]
     lines = [
         title, "",
         "For the first observation of 20 held-out reach scenes (3 distractors), the first action chunk with the "
         "instruction as given and with a distractor of the scene named instead, from the same noise (`python -m "
         "lerobot_tag.experiment.sensitivity`). A run reads its instruction when naming the distractor moves the "
         f"chunk by at least {GROUNDING_RATIO} of its norm. A run that does not is near chance whatever guidance does; "
-        "its cells are pooled with the others' in the tables above, so read its per-seed column there.", "",
+        "its cells are pooled with the others' in this page's tables, so read the per-seed columns.", "",
         "| run | policy | counterfactual prob | seed | chunk norm | distractor named | ratio | reads it | checkpoint |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -44,4 +48,4 @@ def grounding_section(results_dir: Path, command: str) -> list[str]:
             f"| {r['run']} | {r['policy_type']} | {r['counterfactual_prob']:g} | {r['train_seed']} | "
             f"{r['chunk_norm']:.2f} | {r['instruction_change']:.2f} | {ratio:.2f} | "
             f"{'yes' if r['grounds'] else '**no**'} | {f'`{sha[:12]}`' if sha else 'unrecorded'} |")
-    return lines + [""]
+    return lines + ["", *missing]

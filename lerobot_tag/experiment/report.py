@@ -374,7 +374,7 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
     text = render(stats, config_text, images, train_setting, left_out, results_dir=str(results_dir),
                   config_path=str(config_path), report_args=args, provenance=provenance_section(cells + sweep),
                   schedules=schedule_section(main, sweep, schedule_costs()), arms=arms,
-                  grounding=grounding_section(results_dir, command),
+                  grounding=grounding_section(results_dir, command, [c["run"] for c in main + sweep]),
                   policy_type=(main or sweep)[0].get("policy_type", "tag_pi0"),
                   attention_page=ATTENTION_PAGE if Path(docs_path) == Path(DEFAULT_DOCS) else None)
     docs_path.parent.mkdir(parents=True, exist_ok=True)

@@ -223,6 +223,9 @@ def test_grounding_table_names_the_runs_that_do_not_read_their_instruction(resul
     text = "\n".join(grounding_section(results, "lerobot-tag-experiment"))
     assert "| prob0.1_seed1 | tag_pi0 | 0.1 | 1 | 3.80 | 2.90 | 0.76 | yes | `111111111111` |" in text
     assert "| prob0.1_seed2 | tag_pi0 | 0.1 | 2 | 3.80 | 0.40 | 0.11 | **no** | `222222222222` |" in text
+    with_cells = ["prob0.1_seed1", "prob0.1_seed3"]
+    assert "Not measured: prob0.1_seed3 (" in "\n".join(grounding_section(results, "x", with_cells))
     # the page carries it, and its cells still load (sensitivity.json is not a cell)
     page = write_report(results, results / "page.md", results / "img")
     assert "## Does each run read its instruction?" in page and "| **no** |" in page
+    assert "Not measured: prob0.1_seed3, prob0_seed1, prob0_seed2 (" in page  # the runs without a record
