@@ -119,7 +119,7 @@ def measure(policy_path: str, num_distractors: int = 3, image_size: int = 64, ep
     finally:
         vec.close()
     return {"policy_type": policy.config.type, "n_action_steps": policy.config.n_action_steps,
-            "num_distractors": num_distractors, "seed": seed, **result, "grounds": grounds(result)}
+            "num_distractors": num_distractors, "first_episode_seed": seed, **result, "grounds": grounds(result)}
 
 
 def main() -> None:
