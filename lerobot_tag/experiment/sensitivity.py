@@ -25,8 +25,9 @@ import torch
 from .plan import MODE_STREAMS
 
 # A run grounds when naming a distractor moves its chunk by at least this fraction of the chunk's norm. The
-# tiny runs of the 10k recipe fall on both sides far from it: 0.13 and below for the seeds that never learnt
-# the instruction (success near chance), 0.6 and above for the others.
+# tiny runs of the 10k recipe measured so far: 0.13 and below for the seeds that never learnt the instruction
+# (unguided success 9-23%), 0.35 (the Telea arm's seed 3, 53-61%) to 0.78 (the exact arm's seed 1, 68-85%)
+# for the others. A ratio near the threshold is a weak reader, not a verdict: the page prints the ratio.
 GROUNDING_RATIO = 0.3
 
 
