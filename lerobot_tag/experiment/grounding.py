@@ -26,8 +26,9 @@ def grounding_section(results_dir: Path, command: str, runs: list[str] = ()) -> 
     title = "## Does each run read its instruction?"
     records = load_sensitivity(results_dir)
     unmeasured = sorted(set(runs) - {r["run"] for r in records})
-    missing = [f"Not measured: {', '.join(unmeasured)} (the checkpoint their cells came from is not kept; "
-               "a run's cells and its measurement must come from one checkpoint).", ""] if unmeasured else []
+    missing = [f"Not measured: {', '.join(unmeasured)} (no record: the sensitivity stage measures a run while its "
+               "checkpoint exists; a run whose checkpoint was lost cannot be measured, since a retrain is another "
+               "checkpoint than its cells').", ""] if unmeasured else []
     if not records:
         return [title, "", f"Not measured yet: `{command} --stages='[sensitivity,report]'` measures every trained run.",
                 "", *missing]
