@@ -10,7 +10,9 @@ if [ "$#" -gt 0 ]; then
     exec .venv/bin/python -m pytest -q "$@"
 fi
 rc=0
-.venv/bin/python -m pytest -q || rc=$?
+# One pytest worker per core, each torch at one thread (two-thread workers on two cores wait on each other):
+# the whole suite in about half the time on the 2-core CI machine.
+OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}" .venv/bin/python -m pytest -q -n auto || rc=$?
 libero_rc=0
 bash scripts/test_libero.sh || libero_rc=$?
 [ "$rc" -ne 0 ] && exit "$rc"
