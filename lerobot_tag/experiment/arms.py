@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cells import CellStats, load_cells, paired, pool
+from .cells import CellStats, load_cells, pool, versus
 
 
 def _by_cell(cells: list[dict]) -> dict[tuple, dict[int, dict]]:
@@ -31,18 +31,6 @@ def _by_cell(cells: list[dict]) -> dict[tuple, dict[int, dict]]:
 
 def _one(cells: list[dict]) -> CellStats | None:
     return pool(cells)[0] if cells else None
-
-
-def _sign(p: float) -> str:
-    return "< 1e-4" if p < 1e-4 else f"{p:.2g}"
-
-
-def _vs(before: CellStats | None, after: CellStats | None) -> str:
-    """``+gained / -lost (p)`` of ``after`` against ``before`` on their common scenes; ``-`` if either is missing."""
-    if before is None or after is None:
-        return "-"
-    d = paired(before, after, "is_success")
-    return f"+{d.gained} / -{d.lost} (p {_sign(d.p_value)})" if d.pairs else "-"
 
 
 def _pct(s: CellStats | None) -> str:
@@ -85,17 +73,17 @@ def arm_section(exact_dir: Path, other_dir: Path, label: str, command: str) -> l
             ex, ot = arm(e_cells, (setting, prob, scale, mode), both), arm(o_cells, (setting, prob, scale, mode), use)
             ex_shown = arm(e_cells, (setting, prob, scale, mode), use)
             guidance = ("", "") if scale == 1.0 else (
-                _vs(arm(e_cells, w1, use), ex_shown), _vs(arm(o_cells, w1, use), ot))
+                versus(arm(e_cells, w1, use), ex_shown), versus(arm(o_cells, w1, use), ot))
             seed_label = f"{len(use)} seeds" if seed == "all" else str(seed)
             if seed == "all" and len(both) < len(use):  # the exact arm lacks some of them: say which it has
                 seed_label += f" (exact: {', '.join(map(str, both)) or 'none'})"
-            lines.append(f"| `{setting}` | {name} | {seed_label} | {_pct(ex_shown)} | {_pct(ot)} | {_vs(ex, ot)} | "
+            lines.append(f"| `{setting}` | {name} | {seed_label} | {_pct(ex_shown)} | {_pct(ot)} | {versus(ex, ot)} | "
                          f"{guidance[0]} | {guidance[1]} |")
             if scale == 1.0:
                 base = (setting, 0.0, 1.0, None)
                 swap_lines.append(
                     f"| `{setting}` | {seed_label} | {_pct(arm(e_cells, base, use))} | "
-                    f"{_vs(arm(e_cells, base, use), ex_shown)} | {_vs(arm(e_cells, base, use), ot)} |")
+                    f"{versus(arm(e_cells, base, use), ex_shown)} | {versus(arm(e_cells, base, use), ot)} |")
     lines.append("")
     if swap_lines:
         lines += ["The swap's effect on unguided success (w = 1 against the baseline, prob 0):", "",

@@ -12,21 +12,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .cells import CellStats, load_cells, matched_seeds, paired, pool, split_schedule_sweep
+from .cells import CellStats, load_cells, matched_seeds, pool, split_schedule_sweep, versus
 
 SETTINGS = ("d6", "near", "nominal", "lookalike")
 PAPER_SCALE = 1.25
-
-
-def _sign(p: float) -> str:
-    return "< 1e-4" if p < 1e-4 else f"{p:.2g}"
-
-
-def _vs(before: CellStats | None, after: CellStats | None, key: str = "is_success") -> str:
-    if before is None or after is None:
-        return "-"
-    d = paired(before, after, key)
-    return f"+{d.gained} / -{d.lost} (p {_sign(d.p_value)})" if d.pairs else "-"
 
 
 def _find(stats: list[CellStats], setting: str, prob: float, scale: float, mode: str | None) -> CellStats | None:
@@ -62,8 +51,9 @@ def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]
         base0_txt = "-" if base0 is None else f"{100 * base0.rate('is_success'):.0f}"
         rows.append(
             f"| `{setting}` | {base} | {len(w1.seeds)} | {100 * w1.rate('is_success'):.0f} ({_per_seed(w1)}) | "
-            f"{best_txt} | {100 * w1.rate('wrong_object'):.0f} | {_vs(w1, paper)} | {_vs(w1, paper, 'wrong_object')} | "
-            f"{base0_txt} | {_vs(base0, w1)} |")
+            f"{best_txt} | {100 * w1.rate('wrong_object'):.0f} | {versus(w1, paper)} | "
+            f"{versus(w1, paper, 'wrong_object')} | "
+            f"{base0_txt} | {versus(base0, w1)} |")
     return rows
 
 

@@ -201,3 +201,13 @@ def paired(before: CellStats, after: CellStats, key: str) -> Paired:
     gained = sum(after.outcomes[k][key] and not before.outcomes[k][key] for k in common)
     lost = sum(before.outcomes[k][key] and not after.outcomes[k][key] for k in common)
     return Paired(gained, lost, len(common))
+
+
+def versus(before: CellStats | None, after: CellStats | None, key: str = "is_success") -> str:
+    """``+gained / -lost (p ...)`` of ``after`` against ``before`` on their common scenes (exact sign test);
+    ``-`` when either is missing or they share no scene."""
+    if before is None or after is None:
+        return "-"
+    d = paired(before, after, key)
+    p = d.p_value
+    return f"+{d.gained} / -{d.lost} (p {'< 1e-4' if p < 1e-4 else f'{p:.2g}'})" if d.pairs else "-"
