@@ -176,6 +176,7 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
     whose checkpoint changed since it was measured is measured again."""
     from .sensitivity import measure
 
+    env = None  # the software and machine part, measured once for the stage (as the eval stage does)
     for run in cfg.runs:
         ckpt, path = cfg.checkpoint(run), sensitivity_path(cfg, run)
         if not commands.has_weights(ckpt):
@@ -186,10 +187,11 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
             continue
         result = measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES, seed=cfg.eval_seed,
                          background_source=cfg.counterfactual_source)
+        env = env or provenance.environment()
         commands.write_json_atomic(path, {
             "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
             "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source, **result,
-            "provenance": {"status": "recorded", **source, **provenance.environment()},
+            "provenance": {"status": "recorded", **source, **env},
         })
         logger.info("%s %s its instruction (change %.2f of the chunk norm)", run.name,
                     "reads" if result["grounds"] else "does NOT read",
