@@ -11,7 +11,7 @@ if [ "$#" -gt 0 ]; then
 fi
 rc=0
 # One pytest worker per core, each torch at one thread (two-thread workers on two cores wait on each other):
-# the whole suite in about half the time on the 2-core CI machine.
+# the suite in about two thirds of the time on the 2-core CI machine (22 min 11 s serially, 14 min 58 s).
 OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}" .venv/bin/python -m pytest -q -n auto || rc=$?
 libero_rc=0
 bash scripts/test_libero.sh || libero_rc=$?
