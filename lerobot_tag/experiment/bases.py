@@ -10,9 +10,11 @@ success is given beside the pool, so that a seed that does not ground is seen as
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from .cells import CellStats, load_cells, matched_seeds, pool, split_schedule_sweep, versus
+from .cells import CellStats, Paired, load_cells, matched_seeds, paired, pool, split_schedule_sweep, versus
+from .grounding import load_sensitivity
 
 SETTINGS = ("d6", "near", "nominal", "lookalike")
 PAPER_SCALE = 1.25
@@ -55,6 +57,102 @@ def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]
             f"{versus(w1, paper, 'wrong_object')} | "
             f"{base0_txt} | {versus(base0, w1)} |")
     return rows
+
+
+@dataclass(frozen=True)
+class Question:
+    """One of the paper's claims, asked of every base: ``after`` against ``before`` (each a (prob, scale, mode)
+    cell) on ``key``, scene by scene over the settings every base has both cells of."""
+
+    label: str
+    paper: str | None  # what the paper reports, in the words of ``verdict`` (None: it does not measure this)
+    key: str
+    before: tuple[float, float, str | None]
+    after: tuple[float, float, str | None]
+
+    def verdict(self, d: Paired) -> str:
+        """``more`` / ``fewer`` when the exact sign test gives p < 0.05, else ``no clear change``."""
+        if d.p_value >= 0.05 or d.gained == d.lost:
+            return "no clear change"
+        noun = "successes" if self.key == "is_success" else "wrong-object executions"
+        return f"{'more' if d.gained > d.lost else 'fewer'} {noun}"
+
+
+GUIDED = (0.1, PAPER_SCALE, "background")
+UNGUIDED = (0.1, 1.0, None)
+BASELINE = (0.0, 1.0, None)
+QUESTIONS = (
+    Question("Guidance at w = 1.25 (background) against w = 1", "more successes", "is_success", UNGUIDED, GUIDED),
+    Question("Guidance at w = 1.25 (background) against w = 1, wrong object", "fewer wrong-object executions",
+             "wrong_object", UNGUIDED, GUIDED),
+    Question("TAG (the swap in training and w = 1.25) against the baseline (prob 0, w = 1)", "more successes",
+             "is_success", BASELINE, GUIDED),
+    Question("The swap alone (prob 0.1 against 0, both w = 1)", None, "is_success", BASELINE, UNGUIDED),
+    Question("A static uncond against a real-time one (background against erase, w = 1.25)", "more successes",
+             "is_success", (0.1, PAPER_SCALE, "erase"), GUIDED),
+)
+
+
+def _pair_over(stats: list[CellStats], q: Question, settings: list[str]) -> Paired | None:
+    pairs = [(_find(stats, s, *q.before), _find(stats, s, *q.after)) for s in settings]
+    each = [paired(a, b, q.key) for a, b in pairs if a is not None and b is not None]
+    return sum(each[1:], each[0]) if each else None
+
+
+def agreement(measured: dict[str, list[CellStats]]) -> list[str]:
+    """Markdown bullets: each question's scene-paired answer per base, pooled over the settings that every base
+    with both cells has, then whether the bases agree with each other and with the paper."""
+    lines = []
+    for q in QUESTIONS:
+        have = {b: [s for s in SETTINGS if _find(st, s, *q.before) and _find(st, s, *q.after)]
+                for b, st in measured.items()}
+        have = {b: s for b, s in have.items() if s}
+        if not have:
+            continue
+        common = [s for s in SETTINGS if all(s in v for v in have.values())]
+        answers = {b: _pair_over(measured[b], q, common) for b in have} if common else {}
+        if not answers:
+            each = "; ".join(f"{b}: {', '.join(s)}" for b, s in have.items())
+            lines.append(f"- **{q.label}**: no setting has these cells on every base ({each}).")
+            continue
+        verdicts = {b: q.verdict(d) for b, d in answers.items()}
+        each = "; ".join(f"{b} +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}" for b, d in answers.items())
+        unevaluated = sorted(set(measured) - set(answers))
+        if len(answers) < 2:
+            together = "Only one base has these cells."
+        elif len(set(verdicts.values())) == 1:
+            together = f"The bases agree: {next(iter(verdicts.values()))}."
+        else:
+            together = "The bases differ."
+        holds = [b for b, v in verdicts.items() if v == q.paper]
+        if q.paper is None:
+            with_paper = "The paper does not measure this alone."
+        elif not holds:
+            with_paper = f"The paper's claim ({q.paper}) holds on no base here."
+        else:
+            if len(holds) < len(answers):
+                where = " and ".join(holds) + " only"
+            else:
+                where = "every base here" if len(holds) > 1 else holds[0]
+            with_paper = f"The paper's claim ({q.paper}) holds on {where}."
+        lines.append(f"- **{q.label}** (scenes gained / lost over {', '.join(common)}): {each}. {together} "
+                     f"{with_paper}" + (f" Not evaluated: {', '.join(unevaluated)}." if unevaluated else ""))
+    return lines
+
+
+def grounding_lines(bases: dict[str, Path]) -> list[str]:
+    """Per base, which training runs read their instruction (the sensitivity stage), so that a pool dragged
+    towards chance by a seed that never grounded is seen as such."""
+    lines = []
+    for base, results_dir in bases.items():
+        records = load_sensitivity(Path(results_dir))
+        if records:
+            runs = ", ".join(f"{r['run']} {'yes' if r['grounds'] else '**no**'} "
+                             f"({r['instruction_change'] / r['chunk_norm']:.2f})" for r in records)
+            lines.append(f"- {base}: {runs}")
+        else:
+            lines.append(f"- {base}: not measured")
+    return lines
 
 
 def plot_bases(all_stats: dict[str, list[CellStats]], path: Path, mode: str = "background") -> bool:
@@ -110,7 +208,7 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     if len(measured) < 2:
         return lines + [""]
     lines += [
-        "", "The same 600 demonstrations, training recipe and held-out scenes for every base, tiny size, "
+        "The same 600 demonstrations, training recipe and held-out scenes for every base, tiny size, "
         "counterfactual prob 0.1 unless a column says otherwise. `unguided`: success % at w = 1, pooled (each "
         "seed's); `best guided`: the best every-step cell; `w = 1.25 vs w = 1`: scenes the paper's guidance "
         "gained / lost (success, then wrong object), background; `swap`: w = 1 of prob 0.1 against the "
@@ -122,7 +220,10 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     rows = {b: base_rows(b, s) for b, s in measured.items()}
     for setting in SETTINGS:
         lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
-    lines.append("")
+    lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
+              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured), "",
+              "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
+              *grounding_lines(bases), ""]
     if image is not None and plot_bases(measured, image):
         lines += [f"![success against the guidance scale, per base]({image_link or image})", ""]
     return lines

@@ -60,3 +60,52 @@ def test_one_base_alone_is_not_compared(tmp_path):
     text = "\n".join(bases_section({"tag_pi0": tmp_path / "pi0", "tag_pi05": tmp_path / "pi05"}))
     assert "Not enough bases evaluated yet" in text and "- tag_pi05: not evaluated yet." in text
     assert "| `d6` |" not in text
+
+
+def _sensitivity(root, run, policy, prob, seed, ratio):
+    (root / run).mkdir(parents=True, exist_ok=True)
+    (root / run / "sensitivity.json").write_text(json.dumps({
+        "run": run, "policy_type": policy, "counterfactual_prob": prob, "train_seed": seed, "chunk_norm": 2.0,
+        "instruction_change": 2.0 * ratio, "grounds": ratio >= 0.3}))
+
+
+def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path):
+    # 30 scenes of one seed on d6 and near. tag_pi0: w = 1.25 turns 8 failures per setting into successes (16 / 0,
+    # p < 0.05) and the swap helps too; tag_smolvla: w = 1.25 changes nothing, and the swap loses 10 per setting.
+    pi0, smol = tmp_path / "pi0", tmp_path / "smol"
+    for setting in ("d6", "near"):
+        for root, policy, gain, base0 in ((pi0, "tag_pi0", 8, 5), (smol, "tag_smolvla", 0, 20)):
+            _cell(root, policy, 0.1, 1, setting, 1.0, None, _arange(30, 10))
+            _cell(root, policy, 0.1, 1, setting, 1.25, "background", _arange(30, 10 + gain))
+            _cell(root, policy, 0.0, 1, setting, 1.0, None, _arange(30, base0))
+    _sensitivity(pi0, "prob0.1_seed1", "tag_pi0", 0.1, 1, 0.78)
+    _sensitivity(smol, "tag_smolvla_prob0.1_seed1", "tag_smolvla", 0.1, 1, 0.12)
+    text = "\n".join(bases_section({"tag_pi0": pi0, "tag_smolvla": smol}))
+    assert ("- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6, near): "
+            "tag_pi0 +16 / -0 (p 3.1e-05): more successes; tag_smolvla +0 / -0 (p 1): no clear change. "
+            "The bases differ. The paper's claim (more successes) holds on tag_pi0 only.") in text
+    # no scene reaches a wrong object in these cells: the bases agree, and neither shows the paper's claim
+    assert ("tag_smolvla +0 / -0 (p 1): no clear change. The bases agree: no clear change. The paper's claim "
+            "(fewer wrong-object executions) holds on no base here.") in text
+    # the swap alone: tag_pi0 gains 5 + 5 scenes (p 0.002), tag_smolvla loses 10 + 10
+    assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6, near): tag_pi0 "
+            "+10 / -0 (p 0.002): more successes; tag_smolvla +0 / -20 (p 1.9e-06): fewer successes. The bases "
+            "differ. The paper does not measure this alone.") in text
+    assert "background against erase" not in text  # no erase cell: the question is left out, not answered
+    assert "- tag_pi0: prob0.1_seed1 yes (0.78)" in text
+    assert "- tag_smolvla: tag_smolvla_prob0.1_seed1 **no** (0.12)" in text
+
+
+def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
+    # tag_pi0 has d6 and near, tag_pi05 only near: the comparison pools near alone, on both bases, where w = 1.25
+    # gains 10 scenes on each (p 0.002), while tag_pi0's d6 (which would add 2) is left out
+    pi0, pi05 = tmp_path / "pi0", tmp_path / "pi05"
+    for root, policy, settings in ((pi0, "tag_pi0", ("d6", "near")), (pi05, "tag_pi05", ("near",))):
+        for setting in settings:
+            _cell(root, policy, 0.1, 1, setting, 1.0, None, _arange(30, 10))
+            _cell(root, policy, 0.1, 1, setting, 1.25, "background", _arange(30, 12 if setting == "d6" else 20))
+    text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
+    assert ("(scenes gained / lost over near): tag_pi0 +10 / -0 (p 0.002): more successes; tag_pi05 +10 / -0 "
+            "(p 0.002): more successes. The bases agree: more successes. The paper's claim (more successes) holds on "
+            "every base here.") in text
+    assert "- tag_pi05: not measured" in text
