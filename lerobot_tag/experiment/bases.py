@@ -116,7 +116,9 @@ def agreement(measured: dict[str, list[CellStats]]) -> list[str]:
             lines.append(f"- **{q.label}**: no setting has these cells on every base ({each}).")
             continue
         verdicts = {b: q.verdict(d) for b, d in answers.items()}
-        each = "; ".join(f"{b} +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}" for b, d in answers.items())
+        seeds = {b: ", ".join(map(str, _find(measured[b], common[0], *q.after).seeds)) for b in answers}
+        each = "; ".join(f"{b} (seeds {seeds[b]}) +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}"
+                         for b, d in answers.items())
         unevaluated = sorted(set(measured) - set(answers))
         if len(answers) < 2:
             together = "Only one base has these cells."
@@ -207,7 +209,7 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
         lines.append(f"- {b}: not evaluated yet" + (f": `{command}` trains and evaluates it." if command else "."))
     if len(measured) < 2:
         return lines + [""]
-    lines += [
+    lines += [""] * bool(missing) + [
         "The same 600 demonstrations, training recipe and held-out scenes for every base, tiny size, "
         "counterfactual prob 0.1 unless a column says otherwise. `unguided`: success % at w = 1, pooled (each "
         "seed's); `best guided`: the best every-step cell; `w = 1.25 vs w = 1`: scenes the paper's guidance "

@@ -52,6 +52,7 @@ def test_one_row_per_base_with_per_seed_success_and_paired_tests(tmp_path):
     assert ("| `d6` | tag_pi05 | 2 | 40 (80 / 0) | 40 (w = 1.25, background) | 60 | +0 / -0 (p 1) | +0 / -0 (p 1) "
             "| 40 | +0 / -0 (p 1) |") in text  # the swap changes nothing on this base either
     assert "- tag_smolvla: not evaluated yet: `lerobot-tag-experiment --config_path=x.yaml` trains" in text
+    assert "trains and evaluates it.\n\nThe same 600 demonstrations" in text  # the list ends before the paragraph
     assert image.is_file()
 
 
@@ -82,15 +83,15 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
     _sensitivity(smol, "tag_smolvla_prob0.1_seed1", "tag_smolvla", 0.1, 1, 0.12)
     text = "\n".join(bases_section({"tag_pi0": pi0, "tag_smolvla": smol}))
     assert ("- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6, near): "
-            "tag_pi0 +16 / -0 (p 3.1e-05): more successes; tag_smolvla +0 / -0 (p 1): no clear change. "
-            "The bases differ. The paper's claim (more successes) holds on tag_pi0 only.") in text
+            "tag_pi0 (seeds 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seeds 1) +0 / -0 (p 1): no clear "
+            "change. The bases differ. The paper's claim (more successes) holds on tag_pi0 only.") in text
     # no scene reaches a wrong object in these cells: the bases agree, and neither shows the paper's claim
-    assert ("tag_smolvla +0 / -0 (p 1): no clear change. The bases agree: no clear change. The paper's claim "
-            "(fewer wrong-object executions) holds on no base here.") in text
+    assert ("tag_smolvla (seeds 1) +0 / -0 (p 1): no clear change. The bases agree: no clear change. The paper's "
+            "claim (fewer wrong-object executions) holds on no base here.") in text
     # the swap alone: tag_pi0 gains 5 + 5 scenes (p 0.002), tag_smolvla loses 10 + 10
     assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6, near): tag_pi0 "
-            "+10 / -0 (p 0.002): more successes; tag_smolvla +0 / -20 (p 1.9e-06): fewer successes. The bases "
-            "differ. The paper does not measure this alone.") in text
+            "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1) +0 / -20 (p 1.9e-06): fewer "
+            "successes. The bases differ. The paper does not measure this alone.") in text
     assert "background against erase" not in text  # no erase cell: the question is left out, not answered
     assert "- tag_pi0: prob0.1_seed1 yes (0.78)" in text
     assert "- tag_smolvla: tag_smolvla_prob0.1_seed1 **no** (0.12)" in text
@@ -105,7 +106,7 @@ def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
             _cell(root, policy, 0.1, 1, setting, 1.0, None, _arange(30, 10))
             _cell(root, policy, 0.1, 1, setting, 1.25, "background", _arange(30, 12 if setting == "d6" else 20))
     text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
-    assert ("(scenes gained / lost over near): tag_pi0 +10 / -0 (p 0.002): more successes; tag_pi05 +10 / -0 "
-            "(p 0.002): more successes. The bases agree: more successes. The paper's claim (more successes) holds on "
-            "every base here.") in text
+    assert ("(scenes gained / lost over near): tag_pi0 (seeds 1) +10 / -0 (p 0.002): more successes; tag_pi05 "
+            "(seeds 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes. The paper's claim "
+            "(more successes) holds on every base here.") in text
     assert "- tag_pi05: not measured" in text
