@@ -13,11 +13,11 @@ REALTIME_MODES = ("erase", "gray_mask", "black_mask")
 PAPER_BEST_SCALE = 1.25
 
 
-def _unmatched(base: CellStats, tag: CellStats) -> str:
+def _unmatched(base: CellStats, tag: CellStats, policy: str) -> str:
     """A note when two arms' cells pool different training seeds (seeds differ more than arms may)."""
     if base.seeds == tag.seeds:
         return ""
-    return f"; unmatched training seeds: baseline {list(base.seeds)}, tag_pi0 {list(tag.seeds)}"
+    return f"; unmatched training seeds: baseline {list(base.seeds)}, {policy} {list(tag.seeds)}"
 
 
 def _best(cells: list[CellStats], modes) -> CellStats | None:
@@ -126,7 +126,7 @@ def _scene_lines(pairs: list[tuple[CellStats | None, CellStats | None]]) -> list
     return out
 
 
-def summary(stats: list[CellStats]) -> list[str]:
+def summary(stats: list[CellStats], policy: str = "tag_pi0") -> list[str]:
     """The paper's claims in brief across every setting, before the tables: a difference counts only
     where the CIs are apart, and each line counts such settings, so no one setting's luck reads as the result."""
     lines = []
@@ -139,7 +139,7 @@ def summary(stats: list[CellStats]) -> list[str]:
                  for name, (u, g) in arms.items()}
         base = {name: _baseline(stats, name) for name in arms}
         guide = f"w = {PAPER_BEST_SCALE:g} {STATIC_MODES[0]} vs unguided"
-        lines += [(f"Points of difference, tag_pi0 p={prob:g}; (apart) marks CIs that are apart; `scenes` counts "
+        lines += [(f"Points of difference, {policy} p={prob:g}; (apart) marks CIs that are apart; `scenes` counts "
                    "the evaluation scenes where the rate's event happens only with guidance (up) or only without "
                    "(down): both cells of a training run play the same scenes from the same seeds, so the "
                    "sign test on those scenes is exact for these trained models, and the per seed differences show "
@@ -190,7 +190,7 @@ def summary(stats: list[CellStats]) -> list[str]:
              "differences pair the two cells' common training seeds."), ""]
 
 
-def comparison(stats: list[CellStats]) -> list[str]:
+def comparison(stats: list[CellStats], policy: str = "tag_pi0") -> list[str]:
     """The paper's three claims, checked against these numbers (wording follows the numbers)."""
     lines = []
     tag_probs = sorted({s.prob for s in stats if s.prob > 0})
@@ -199,7 +199,7 @@ def comparison(stats: list[CellStats]) -> list[str]:
             unguided, guided = _arm(stats, setting, prob)
             if unguided is None or not guided:
                 continue
-            lines.append(f"**`{setting}`, tag_pi0 p={prob:g}** (unguided success "
+            lines.append(f"**`{setting}`, {policy} p={prob:g}** (unguided success "
                          f"{100 * unguided.rate('is_success'):.1f}%):")
             for mode, curve in _scale_curves(unguided, guided):
                 peak, big = _peak(curve), curve[-1]
@@ -226,18 +226,18 @@ def comparison(stats: list[CellStats]) -> list[str]:
             if base is not None:
                 lines.append(
                     f"- Training with the swap, unguided (the paper trains every model with it, so it makes no "
-                    f"claim here): success baseline {pct(base, 'is_success')}, tag_pi0 "
+                    f"claim here): success baseline {pct(base, 'is_success')}, {policy} "
                     f"{pct(unguided, 'is_success')}: {points(base, unguided, 'is_success')}"
-                    f"{_unmatched(base, unguided)}."
+                    f"{_unmatched(base, unguided, policy)}."
                 )
             wrong = [] if base is None else [f"baseline {pct(base, 'wrong_object')}"]
             swap = "" if base is None else (f" (training with the swap: {points(base, unguided, 'wrong_object')}"
-                                            f"{_unmatched(base, unguided)})")
-            wrong += [f"tag_pi0 unguided {pct(unguided, 'wrong_object')}{swap}",
+                                            f"{_unmatched(base, unguided, policy)})")
+            wrong += [f"{policy} unguided {pct(unguided, 'wrong_object')}{swap}",
                       (f"at its most successful guided cell ({best.label}) {pct(best, 'wrong_object')} "
                        f"(guidance: {points(unguided, best, 'wrong_object')})")]
             lines.append(f"- Wrong-object executions: {'; '.join(wrong)}. Paper: TAG reduces them.")
             lines.append("")
-    empty = ("Not enough cells yet to compare: each claim needs an unguided tag_pi0 cell and a guided one "
+    empty = ("Not enough cells yet to compare: each claim needs an unguided TAG cell and a guided one "
              "(two guided scales of a mode for the guidance-scale curve).")
     return lines or [empty, ""]

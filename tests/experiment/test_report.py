@@ -229,3 +229,15 @@ def test_grounding_table_names_the_runs_that_do_not_read_their_instruction(resul
     page = write_report(results, results / "page.md", results / "img")
     assert "## Does each run read its instruction?" in page and "| **no** |" in page
     assert "Not measured: prob0.1_seed3, prob0_seed1, prob0_seed2 (" in page  # the runs without a record
+
+
+def test_a_page_of_another_base_names_that_base_not_tag_pi0(results, tmp_path):
+    for path in results.glob("*/*/*.json"):
+        path.write_text(json.dumps({**json.loads(path.read_text()), "policy_type": "tag_smolvla"}))
+    text = write_report(results, tmp_path / "results.md", tmp_path / "images")
+    assert "# Results: TAG on tag_clutter (tiny tag_smolvla, CPU)" in text
+    assert "| tag_smolvla (counterfactual_prob 0.1), w = 1.25, background | 70.0 [59, 79]" in text
+    assert ("Training runs in these results: tag_smolvla (counterfactual_prob 0.1): seeds [1, 2]; "
+            "baseline (plain smolvla training, prob 0): seeds [1, 2].") in text
+    assert "Points of difference, tag_smolvla p=0.1" in text and "tag_smolvla unguided" in text
+    assert "tag_pi0 (" not in text and "tag_pi0 p=" not in text and "tag_pi0 unguided" not in text
