@@ -148,12 +148,14 @@ def grounding_lines(bases: dict[str, Path]) -> list[str]:
     lines = []
     for base, results_dir in bases.items():
         records = load_sensitivity(Path(results_dir))
-        if records:
-            runs = ", ".join(f"{r['run']} {'yes' if r['grounds'] else '**no**'} "
-                             f"({r['instruction_change'] / r['chunk_norm']:.2f})" for r in records)
-            lines.append(f"- {base}: {runs}")
-        else:
-            lines.append(f"- {base}: not measured")
+        runs = [f"{r['run']} {'yes' if r['grounds'] else '**no**'} ({r['instruction_change'] / r['chunk_norm']:.2f})"
+                for r in records]
+        has_cells = any(Path(results_dir).glob("*/*/*.json"))
+        with_cells = {c["run"] for c in load_cells(Path(results_dir))} if has_cells else set()
+        unmeasured = sorted(with_cells - {r["run"] for r in records})
+        if unmeasured:  # e.g. a run whose checkpoint was lost before the sensitivity stage existed
+            runs.append(f"not measured: {', '.join(unmeasured)}")
+        lines.append(f"- {base}: {'; '.join(runs) or 'not measured'}")
     return lines
 
 

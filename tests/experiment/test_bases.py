@@ -93,8 +93,9 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
             "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1) +0 / -20 (p 1.9e-06): fewer "
             "successes. The bases differ. The paper does not measure this alone.") in text
     assert "background against erase" not in text  # no erase cell: the question is left out, not answered
-    assert "- tag_pi0: prob0.1_seed1 yes (0.78)" in text
-    assert "- tag_smolvla: tag_smolvla_prob0.1_seed1 **no** (0.12)" in text
+    # each base's measured runs, then those with cells but no record (their baselines here)
+    assert "- tag_pi0: prob0.1_seed1 yes (0.78); not measured: prob0_seed1\n" in text
+    assert "- tag_smolvla: tag_smolvla_prob0.1_seed1 **no** (0.12); not measured: tag_smolvla_prob0_seed1\n" in text
 
 
 def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
@@ -109,4 +110,4 @@ def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
     assert ("(scenes gained / lost over near): tag_pi0 (seeds 1) +10 / -0 (p 0.002): more successes; tag_pi05 "
             "(seeds 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes. The paper's claim "
             "(more successes) holds on every base here.") in text
-    assert "- tag_pi05: not measured" in text
+    assert "- tag_pi05: not measured: tag_pi05_prob0.1_seed1" in text  # it has cells but no sensitivity record
