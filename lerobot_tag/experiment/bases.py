@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .cells import CellStats, Paired, load_cells, matched_seeds, paired, pool, split_schedule_sweep, versus
-from .grounding import load_sensitivity
+from .grounding import load_sensitivity, unmeasured_runs
 
 SETTINGS = ("d6", "near", "nominal", "lookalike")
 PAPER_SCALE = 1.25
@@ -29,12 +29,15 @@ def _per_seed(s: CellStats) -> str:
     return " / ".join(f"{100 * s.per_seed_success[k]:.0f}" for k in sorted(s.per_seed_success))
 
 
-def base_stats(results_dir: Path) -> list[CellStats] | None:
-    """A base's every-step cells, pooled over its matched seeds; None while it has no cells."""
-    if not any(Path(results_dir).glob("*/*/*.json")):
-        return None
-    main, _ = split_schedule_sweep(load_cells(Path(results_dir)))
-    return pool(matched_seeds(main)[0])
+def base_cells(results_dir: Path) -> list[dict]:
+    """Every cell of a base's results folder; none while it has no cells."""
+    return load_cells(Path(results_dir)) if any(Path(results_dir).glob("*/*/*.json")) else []
+
+
+def base_stats(cells: list[dict]) -> list[CellStats]:
+    """A base's every-step cells, pooled over its matched seeds."""
+    main, _ = split_schedule_sweep(cells)
+    return pool(matched_seeds(main)[0]) if main else []
 
 
 def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]:
@@ -72,7 +75,7 @@ class Question:
 
     def verdict(self, d: Paired) -> str:
         """``more`` / ``fewer`` when the exact sign test gives p < 0.05, else ``no clear change``."""
-        if d.p_value >= 0.05 or d.gained == d.lost:
+        if d.p_value >= 0.05:  # also every tie: a tie's p is 1
             return "no clear change"
         noun = "successes" if self.key == "is_success" else "wrong-object executions"
         return f"{'more' if d.gained > d.lost else 'fewer'} {noun}"
@@ -93,10 +96,10 @@ QUESTIONS = (
 )
 
 
-def _pair_over(stats: list[CellStats], q: Question, settings: list[str]) -> Paired | None:
-    pairs = [(_find(stats, s, *q.before), _find(stats, s, *q.after)) for s in settings]
-    each = [paired(a, b, q.key) for a, b in pairs if a is not None and b is not None]
-    return sum(each[1:], each[0]) if each else None
+def _pair_over(stats: list[CellStats], q: Question, settings: list[str]) -> Paired:
+    """``q`` scene by scene, summed over ``settings`` (each of which has both cells)."""
+    each = [paired(_find(stats, s, *q.before), _find(stats, s, *q.after), q.key) for s in settings]
+    return sum(each[1:], each[0])
 
 
 def agreement(measured: dict[str, list[CellStats]]) -> list[str]:
@@ -142,17 +145,15 @@ def agreement(measured: dict[str, list[CellStats]]) -> list[str]:
     return lines
 
 
-def grounding_lines(bases: dict[str, Path]) -> list[str]:
+def grounding_lines(bases: dict[str, Path], cells: dict[str, list[dict]]) -> list[str]:
     """Per base, which training runs read their instruction (the sensitivity stage), so that a pool dragged
-    towards chance by a seed that never grounded is seen as such."""
+    towards chance by a seed that never grounded is seen as such; then its runs with cells but no record."""
     lines = []
     for base, results_dir in bases.items():
         records = load_sensitivity(Path(results_dir))
         runs = [f"{r['run']} {'yes' if r['grounds'] else '**no**'} ({r['instruction_change'] / r['chunk_norm']:.2f})"
                 for r in records]
-        has_cells = any(Path(results_dir).glob("*/*/*.json"))
-        with_cells = {c["run"] for c in load_cells(Path(results_dir))} if has_cells else set()
-        unmeasured = sorted(with_cells - {r["run"] for r in records})
+        unmeasured = unmeasured_runs(records, [c["run"] for c in cells[base]])
         if unmeasured:  # e.g. a run whose checkpoint was lost before the sensitivity stage existed
             runs.append(f"not measured: {', '.join(unmeasured)}")
         lines.append(f"- {base}: {'; '.join(runs) or 'not measured'}")
@@ -200,8 +201,8 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     """Markdown lines comparing the bases (policy type -> results folder); each base without cells gets the
     command that makes them. ``image`` is where the scale-curve plot goes, ``image_link`` how the page links it."""
     title = "## Does TAG's effect depend on the base?"
-    all_stats = {base: base_stats(Path(d)) for base, d in bases.items()}
-    measured = {b: s for b, s in all_stats.items() if s}
+    cells = {base: base_cells(d) for base, d in bases.items()}  # read once, for the tables and the grounding list
+    measured = {b: s for b, c in cells.items() if (s := base_stats(c))}
     lines = [title, ""]
     missing = [b for b in bases if b not in measured]
     if not measured or len(measured) < 2:
@@ -227,7 +228,7 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
               "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured), "",
               "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
-              *grounding_lines(bases), ""]
+              *grounding_lines(bases, cells), ""]
     if image is not None and plot_bases(measured, image):
         lines += [f"![success against the guidance scale, per base]({image_link or image})", ""]
     return lines

@@ -126,7 +126,7 @@ def _scene_lines(pairs: list[tuple[CellStats | None, CellStats | None]]) -> list
     return out
 
 
-def summary(stats: list[CellStats], policy: str = "tag_pi0") -> list[str]:
+def summary(stats: list[CellStats], policy: str) -> list[str]:
     """The paper's claims in brief across every setting, before the tables: a difference counts only
     where the CIs are apart, and each line counts such settings, so no one setting's luck reads as the result."""
     lines = []
@@ -190,7 +190,7 @@ def summary(stats: list[CellStats], policy: str = "tag_pi0") -> list[str]:
              "differences pair the two cells' common training seeds."), ""]
 
 
-def comparison(stats: list[CellStats], policy: str = "tag_pi0") -> list[str]:
+def comparison(stats: list[CellStats], policy: str) -> list[str]:
     """The paper's three claims, checked against these numbers (wording follows the numbers)."""
     lines = []
     tag_probs = sorted({s.prob for s in stats if s.prob > 0})

@@ -20,12 +20,17 @@ def load_sensitivity(results_dir: Path) -> list[dict]:
     return sorted(records, key=lambda r: (r["policy_type"], -r["counterfactual_prob"], r["train_seed"]))
 
 
+def unmeasured_runs(records: list[dict], runs) -> list[str]:
+    """The ``runs`` (names of runs with cells) that have no sensitivity record among ``records``."""
+    return sorted(set(runs) - {r["run"] for r in records})
+
+
 def grounding_section(results_dir: Path, command: str, runs: list[str] = ()) -> list[str]:
     """Markdown lines: one row per measured run, then the ``runs`` with cells but no measurement; a line with the
     command while none is measured."""
     title = "## Does each run read its instruction?"
     records = load_sensitivity(results_dir)
-    unmeasured = sorted(set(runs) - {r["run"] for r in records})
+    unmeasured = unmeasured_runs(records, runs)
     missing = [f"Not measured: {', '.join(unmeasured)} (no record: the sensitivity stage measures a run while its "
                "checkpoint exists; a run whose checkpoint was lost cannot be measured, since a retrain is another "
                "checkpoint than its cells').", ""] if unmeasured else []

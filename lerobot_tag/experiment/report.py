@@ -50,12 +50,12 @@ HEADER = ("| {first} | success % [95% CI] | wrong object % | near miss % | proce
           "seeds (success % each) |\n|---|---|---|---|---|---|---|")
 
 
-def _training_name(prob: float, policy: str = "tag_pi0") -> str:
+def _training_name(prob: float, policy: str) -> str:
     return (f"baseline (plain {policy.removeprefix('tag_')} training, prob 0)" if prob == 0
             else f"{policy} (counterfactual_prob {prob:g})")
 
 
-def grid_tables(stats: list[CellStats], policy: str = "tag_pi0") -> list[str]:
+def grid_tables(stats: list[CellStats], policy: str) -> list[str]:
     lines = []
     for setting in grid_settings_of(stats):
         lines += [f"### Guidance sweep: `{setting}`", "", HEADER.format(first="training, guidance")]
