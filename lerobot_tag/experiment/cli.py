@@ -79,6 +79,9 @@ class ExperimentConfig:
     eval: EvalPlan = field(default_factory=EvalPlan)
     eval_episodes: int = 100
     eval_batch_size: int = 50
+    # Cells evaluated at once, each in its own lerobot-eval process. A cell is one process on one core that
+    # waits on its renderer part of the time, so about cores + 1 keeps a small machine busy (3 on 2 cores).
+    eval_workers: int = 1
     # Held out: recording uses seeds record_seed .. record_seed + ~1.5 * num_episodes.
     eval_seed: int = 100_000
     docs_path: str = "outputs/experiment/results.md"
@@ -93,8 +96,8 @@ class ExperimentConfig:
                 f"eval_seed={self.eval_seed} overlaps the recording seeds (from {self.record_seed}); "
                 f"use --eval_seed >= {self.record_seed + 2 * self.num_episodes} so evaluation is held out."
             )
-        if self.eval_episodes < 1 or self.eval_batch_size < 1:
-            raise ValueError("eval_episodes and eval_batch_size must be at least 1.")
+        if self.eval_episodes < 1 or self.eval_batch_size < 1 or self.eval_workers < 1:
+            raise ValueError("eval_episodes, eval_batch_size and eval_workers must be at least 1.")
         for p in self.counterfactual_probs:
             if not 0.0 <= p <= 1.0:
                 raise ValueError(f"counterfactual_prob {p} is not in [0, 1].")
@@ -198,10 +201,45 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
                     result["instruction_change"] / result["chunk_norm"])
 
 
+def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cell, env: dict) -> None:
+    """One cell: ``lerobot-eval`` on held-out seeds, then its JSON, written atomically (a cell that fails or is
+    interrupted leaves no JSON, so a rerun evaluates it again)."""
+    out = Path(cfg.output_dir)
+    source = provenance.collect(ckpt, out, env)  # hashed before the evaluation reads it
+    eval_dir = out / "eval" / run.name / setting.name / cell.name
+    t0 = time.time()
+    streams = cell.env_stream_args()
+    if cfg.inpainted and cell.reads_background:
+        streams.append(f"--env.background_source={cfg.counterfactual_source}")
+    info, episodes = commands.evaluate(
+        ckpt, eval_dir, setting.env_args(cfg.image_size) + streams, cell.policy_args(),
+        cfg.eval_episodes, cfg.eval_batch_size, cfg.eval_seed,
+        out / "logs" / "eval" / run.name / f"{setting.name}_{cell.name}.log",
+    )
+    commands.write_json_atomic(result_path(cfg, run, setting.name, cell.name), {
+        "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
+        "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
+        "train_steps": cfg.train.steps, "setting": asdict(setting),
+        "guidance_scale": cell.guidance_scale,
+        "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
+        "guidance_interval": cell.interval_bounds,
+        "interval": cell.interval if cell.guidance_scale != 1 else "all", "schedule_sweep": cell.schedule,
+        "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
+        "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
+        "eval_s": round(time.time() - t0, 1), "machine": platform.machine(), "provenance": source,
+        "episodes": [{k: e[k] for k in ("episode_seed", "instruction", "steps", "is_success", "wrong_object",
+                                        "near_miss", "process_score")} for e in episodes],
+    })
+
+
 def run_eval_stage(cfg: ExperimentConfig) -> None:
+    """Every cell without a result JSON, ``eval_workers`` at a time. When a cell fails, the cells not yet
+    started are dropped, those running finish and keep their JSON, and the first failure is raised."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+    from itertools import islice
+
     from tqdm import tqdm
 
-    out = Path(cfg.output_dir)
     todo = []
     for run in cfg.runs:
         ckpt = cfg.checkpoint(run)
@@ -210,33 +248,23 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
             continue
         todo += [(run, ckpt, s, c) for s, c in cfg.eval.cells(run)
                  if not result_path(cfg, run, s.name, c.name).is_file()]
-    env = provenance.environment() if todo else {}  # the same for every cell of this stage
-    for run, ckpt, setting, cell in tqdm(todo, desc="eval cells", unit="cell"):
-        source = provenance.collect(ckpt, out, env)  # hashed before the evaluation reads it
-        eval_dir = out / "eval" / run.name / setting.name / cell.name
-        t0 = time.time()
-        streams = cell.env_stream_args()
-        if cfg.inpainted and cell.reads_background:
-            streams.append(f"--env.background_source={cfg.counterfactual_source}")
-        info, episodes = commands.evaluate(
-            ckpt, eval_dir, setting.env_args(cfg.image_size) + streams, cell.policy_args(),
-            cfg.eval_episodes, cfg.eval_batch_size, cfg.eval_seed,
-            out / "logs" / "eval" / run.name / f"{setting.name}_{cell.name}.log",
-        )
-        commands.write_json_atomic(result_path(cfg, run, setting.name, cell.name), {
-            "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
-            "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
-            "train_steps": cfg.train.steps, "setting": asdict(setting),
-            "guidance_scale": cell.guidance_scale,
-            "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
-            "guidance_interval": cell.interval_bounds,
-            "interval": cell.interval if cell.guidance_scale != 1 else "all", "schedule_sweep": cell.schedule,
-            "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
-            "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
-            "eval_s": round(time.time() - t0, 1), "machine": platform.machine(), "provenance": source,
-            "episodes": [{k: e[k] for k in ("episode_seed", "instruction", "steps", "is_success", "wrong_object",
-                                            "near_miss", "process_score")} for e in episodes],
-        })
+    if not todo:
+        return
+    env = provenance.environment()  # the same for every cell of this stage
+    # Threads only wait: each cell's work is its own lerobot-eval process. A cell is submitted only when one
+    # has finished cleanly, so no cell starts after a failure.
+    queue = iter(todo)
+    with ThreadPoolExecutor(max_workers=cfg.eval_workers) as pool, \
+            tqdm(total=len(todo), desc="eval cells", unit="cell") as bar:
+        running = {pool.submit(evaluate_cell, cfg, *item, env) for item in islice(queue, cfg.eval_workers)}
+        while running:
+            done, running = wait(running, return_when=FIRST_COMPLETED)
+            bar.update(len(done))
+            failed = [f.exception() for f in done if f.exception() is not None]
+            if failed:
+                wait(running)  # those already running finish and keep their JSON
+                raise failed[0]
+            running |= {pool.submit(evaluate_cell, cfg, *item, env) for item in islice(queue, len(done))}
 
 
 @parser.wrap()

@@ -37,7 +37,7 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     assert (train_dir / "checkpoints" / "000002" / "pretrained_model" / "model.safetensors").is_file()
 
     # ... is resumed from its checkpoint to 4 steps, then evaluated and reported.
-    second = run_experiment(tmp_path, "--train.steps=4")
+    second = run_experiment(tmp_path, "--train.steps=4", "--eval_workers=2")  # cells two at a time
     assert second.returncode == 0, second.stdout[-3000:] + second.stderr[-3000:]
     assert (train_dir / "checkpoints" / "000004" / "pretrained_model" / "model.safetensors").is_file()
     train_log = (tmp_path / "out" / "logs" / "train_prob0.5_seed7.log").read_text()

@@ -1,0 +1,91 @@
+"""The eval stage runs ``eval_workers`` cells at once (each its own lerobot-eval process), keeps every finished
+cell when one fails, and evaluates on a rerun only the cells without a JSON. ``commands.evaluate`` is replaced by
+a fake here; the real lerobot-eval path with two workers is test_loop_cli's."""
+
+import json
+import threading
+from pathlib import Path
+
+import pytest
+
+from lerobot_tag.experiment import cli, commands
+
+from .test_kept_checkpoints import _config, _pretrained
+
+GRID = {"grid_settings": ["nominal"], "guidance_scales": [1.0, 1.25, 2.0], "uncond_modes": ["background", "erase"],
+        "suite_settings": []}
+
+
+def _experiment(tmp_path, workers: int) -> cli.ExperimentConfig:
+    cfg = _config(tmp_path, checkpoints_dir=str(tmp_path / "kept"), stages=["eval"], eval_workers=workers,
+                  eval_episodes=2, eval=cli.EvalPlan(**GRID))
+    _pretrained(tmp_path / "kept" / cfg.runs[0].name)
+    return cfg
+
+
+def _fake_evaluate(on_call):
+    def evaluate(checkpoint, eval_dir, env_args, policy_args, n_episodes, batch_size, seed, log):
+        on_call(eval_dir.name)
+        episodes = [{"episode_seed": seed + i, "instruction": "go to the red block", "steps": 3, "is_success": True,
+                     "wrong_object": False, "near_miss": False, "process_score": 1.0} for i in range(n_episodes)]
+        info = {"overall": {"pc_success": 100.0, "avg_sum_reward": 1.0, "n_episodes": n_episodes}}
+        return info, episodes
+    return evaluate
+
+
+def _cells(cfg) -> list[str]:
+    return sorted(p.stem for p in Path(cfg.results_dir).glob("*/*/*.json"))
+
+
+def test_cells_run_concurrently_up_to_eval_workers(tmp_path, monkeypatch):
+    cfg = _experiment(tmp_path, workers=2)
+    lock, running, peak = threading.Lock(), [0], [0]
+    both = threading.Barrier(2, timeout=10)  # passes only if two cells are evaluated at the same time
+
+    def on_call(name):
+        with lock:
+            running[0] += 1
+            peak[0] = max(peak[0], running[0])
+        if not both.broken:
+            try:
+                both.wait()
+            except threading.BrokenBarrierError:
+                pass
+        with lock:
+            running[0] -= 1
+
+    monkeypatch.setattr(commands, "evaluate", _fake_evaluate(on_call))
+    cli.experiment(cfg)
+    assert peak[0] == 2
+    assert _cells(cfg) == ["w1", "w1.25_background", "w1.25_erase", "w2_background", "w2_erase"]
+    cell = json.loads((tmp_path / "results" / "prob0.1_seed2" / "nominal" / "w2_erase.json").read_text())
+    assert cell["guidance_scale"] == 2.0 and cell["uncond_mode"] == "erase" and cell["n_episodes"] == 2
+
+
+def test_a_failed_cell_keeps_the_finished_ones_and_a_rerun_does_only_the_rest(tmp_path, monkeypatch):
+    cfg = _experiment(tmp_path, workers=1)  # one at a time: which cells finished before the failure is known
+    calls = []
+
+    def fail_on_third(name):
+        calls.append(name)
+        if len(calls) == 3:
+            raise SystemExit(f"{name}: lerobot-eval failed")
+
+    monkeypatch.setattr(commands, "evaluate", _fake_evaluate(fail_on_third))
+    with pytest.raises(SystemExit, match="lerobot-eval failed"):
+        cli.experiment(cfg)
+    assert len(calls) == 3  # the cells after the failure were not started
+    assert len(_cells(cfg)) == 2 and calls[2] not in _cells(cfg)
+    assert not list(tmp_path.rglob("*.json.tmp"))
+
+    again = []
+    monkeypatch.setattr(commands, "evaluate", _fake_evaluate(again.append))
+    cli.experiment(cfg)
+    assert sorted(again) == sorted(set(calls[2:]) | ({"w1", "w1.25_background", "w1.25_erase", "w2_background",
+                                                       "w2_erase"} - set(calls)))
+    assert len(_cells(cfg)) == 5
+
+
+def test_eval_workers_below_one_is_refused_with_the_fix(tmp_path):
+    with pytest.raises(ValueError, match="eval_workers must be at least 1"):
+        _config(tmp_path, eval_workers=0)
