@@ -4,6 +4,7 @@ a fake here; the real lerobot-eval path with two workers is test_loop_cli's."""
 
 import json
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,7 @@ from lerobot_tag.experiment import cli, commands
 
 from .test_kept_checkpoints import _config, _pretrained
 
+CELLS = {"w1", "w1.25_background", "w1.25_erase", "w2_background", "w2_erase"}
 GRID = {"grid_settings": ["nominal"], "guidance_scales": [1.0, 1.25, 2.0], "uncond_modes": ["background", "erase"],
         "suite_settings": []}
 
@@ -40,24 +42,22 @@ def _cells(cfg) -> list[str]:
 def test_cells_run_concurrently_up_to_eval_workers(tmp_path, monkeypatch):
     cfg = _experiment(tmp_path, workers=2)
     lock, running, peak = threading.Lock(), [0], [0]
-    both = threading.Barrier(2, timeout=10)  # passes only if two cells are evaluated at the same time
+    two_at_once = threading.Event()  # set only if two cells are evaluated at the same time
 
     def on_call(name):
         with lock:
             running[0] += 1
             peak[0] = max(peak[0], running[0])
-        if not both.broken:
-            try:
-                both.wait()
-            except threading.BrokenBarrierError:
-                pass
+            if running[0] == 2:
+                two_at_once.set()
+        two_at_once.wait(timeout=10)  # the first cell waits for a second one to start beside it
         with lock:
             running[0] -= 1
 
     monkeypatch.setattr(commands, "evaluate", _fake_evaluate(on_call))
     cli.experiment(cfg)
     assert peak[0] == 2
-    assert _cells(cfg) == ["w1", "w1.25_background", "w1.25_erase", "w2_background", "w2_erase"]
+    assert _cells(cfg) == sorted(CELLS)
     cell = json.loads((tmp_path / "results" / "prob0.1_seed2" / "nominal" / "w2_erase.json").read_text())
     assert cell["guidance_scale"] == 2.0 and cell["uncond_mode"] == "erase" and cell["n_episodes"] == 2
 
@@ -81,9 +81,29 @@ def test_a_failed_cell_keeps_the_finished_ones_and_a_rerun_does_only_the_rest(tm
     again = []
     monkeypatch.setattr(commands, "evaluate", _fake_evaluate(again.append))
     cli.experiment(cfg)
-    assert sorted(again) == sorted(set(calls[2:]) | ({"w1", "w1.25_background", "w1.25_erase", "w2_background",
-                                                       "w2_erase"} - set(calls)))
-    assert len(_cells(cfg)) == 5
+    assert sorted(again) == sorted(CELLS - set(calls[:2]))  # the failed cell and those never started
+    assert _cells(cfg) == sorted(CELLS)
+
+
+def test_a_cell_running_beside_a_failed_one_finishes_and_keeps_its_json(tmp_path, monkeypatch):
+    cfg = _experiment(tmp_path, workers=2)
+    calls, second_started, failed = [], threading.Event(), threading.Event()
+
+    def first_fails_while_second_runs(name):
+        calls.append(name)
+        if len(calls) == 1:
+            assert second_started.wait(timeout=10)
+            failed.set()
+            raise SystemExit(f"{name}: lerobot-eval failed")
+        second_started.set()
+        assert failed.wait(timeout=10)  # still running when the first cell fails ...
+        time.sleep(0.5)  # ... and finishing after it
+
+    monkeypatch.setattr(commands, "evaluate", _fake_evaluate(first_fails_while_second_runs))
+    with pytest.raises(SystemExit, match="lerobot-eval failed"):
+        cli.experiment(cfg)
+    assert len(calls) == 2  # nothing started after the failure
+    assert _cells(cfg) == [calls[1]]
 
 
 def test_eval_workers_below_one_is_refused_with_the_fix(tmp_path):
