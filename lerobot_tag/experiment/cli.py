@@ -80,7 +80,7 @@ class ExperimentConfig:
     eval_episodes: int = 100
     eval_batch_size: int = 50
     # Cells evaluated at once, each its own lerobot-eval process (one core each at OMP_NUM_THREADS=1). The bases
-    # runs used 3 on 2 cores (30 cells in 24 min); 2 against 3 workers has not been timed.
+    # runs used 3 on 2 cores (30 cells in 23 min); 2 against 3 workers has not been timed.
     eval_workers: int = 1
     # Held out: recording uses seeds record_seed .. record_seed + ~1.5 * num_episodes.
     eval_seed: int = 100_000
