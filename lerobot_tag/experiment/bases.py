@@ -40,6 +40,17 @@ def base_stats(cells: list[dict]) -> list[CellStats]:
     return pool(matched_seeds(main)[0]) if main else []
 
 
+def no_object(s: CellStats) -> str:
+    """The % of episodes that reached no object at all (neither the target nor a wrong one), pooled (each
+    seed's): a policy that fails this way cannot steer the arm, whatever it reads of its instruction."""
+    by_seed: dict[int, list[bool]] = {}
+    for (seed, *_), o in s.outcomes.items():
+        by_seed.setdefault(seed, []).append(not o["is_success"] and not o["wrong_object"])
+    pooled = [x for v in by_seed.values() for x in v]
+    seeds = " / ".join(f"{100 * sum(by_seed[k]) / len(by_seed[k]):.0f}" for k in sorted(by_seed))
+    return f"{100 * sum(pooled) / len(pooled):.0f} ({seeds})"
+
+
 def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]:
     """The table rows of one base: one per setting it has an unguided cell of."""
     rows = []
@@ -56,7 +67,7 @@ def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]
         base0_txt = "-" if base0 is None else f"{100 * base0.rate('is_success'):.0f}"
         rows.append(
             f"| `{setting}` | {base} | {len(w1.seeds)} | {100 * w1.rate('is_success'):.0f} ({_per_seed(w1)}) | "
-            f"{best_txt} | {100 * w1.rate('wrong_object'):.0f} | {versus(w1, paper)} | "
+            f"{best_txt} | {100 * w1.rate('wrong_object'):.0f} | {no_object(w1)} | {versus(w1, paper)} | "
             f"{versus(w1, paper, 'wrong_object')} | "
             f"{base0_txt} | {versus(base0, w1)} |")
     return rows
@@ -215,12 +226,14 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     lines += [""] * bool(missing) + [
         "The same 600 demonstrations, training recipe and held-out scenes for every base, tiny size, "
         "counterfactual prob 0.1 unless a column says otherwise. `unguided`: success % at w = 1, pooled (each "
-        "seed's); `best guided`: the best every-step cell; `w = 1.25 vs w = 1`: scenes the paper's guidance "
+        "seed's); `best guided`: the best every-step cell; `no object`: % of episodes that reached neither the "
+        "target nor another object (timed out), pooled (each seed's); `w = 1.25 vs w = 1`: scenes the paper's guidance "
         "gained / lost (success, then wrong object), background; `swap`: w = 1 of prob 0.1 against the "
         "baseline prob 0, scene by scene. p: exact sign test.", "",
-        "| setting | base | seeds | unguided | best guided | wrong object (w = 1) | w = 1.25 vs w = 1: success | "
+        "| setting | base | seeds | unguided | best guided | wrong object (w = 1) | no object (w = 1) | "
+        "w = 1.25 vs w = 1: success | "
         "w = 1.25 vs w = 1: wrong object | baseline (prob 0) | swap vs baseline |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     rows = {b: base_rows(b, s) for b, s in measured.items()}
     for setting in SETTINGS:

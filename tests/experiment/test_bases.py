@@ -46,10 +46,13 @@ def test_one_row_per_base_with_per_seed_success_and_paired_tests(tmp_path):
                                    commands={"tag_smolvla": "lerobot-tag-experiment --config_path=x.yaml"}))
     # tag_pi0: unguided 8/20 (seeds 50 / 30); best guided w = 2 at 12/20; wrong object 12/20 at w = 1;
     # w = 1.25 gains 1 + 2 scenes and loses none; wrong object: the 3 scenes gained were wrong at w = 1.
-    assert ("| `d6` | tag_pi0 | 2 | 40 (50 / 30) | 60 (w = 2, background) | 60 | +3 / -0 (p 0.25) | +0 / -3 (p 0.25) "
+    # every failure reaches a wrong object, so none reaches no object
+    assert ("| `d6` | tag_pi0 | 2 | 40 (50 / 30) | 60 (w = 2, background) | 60 | 0 (0 / 0) | +3 / -0 (p 0.25) "
+            "| +0 / -3 (p 0.25) "
             "| 20 | +4 / -0 (p 0.12) |") in text
     # tag_pi05: seed 2 never succeeds, w = 2 loses 4 scenes of seed 1, so the best guided cell is w = 1.25's tie
-    assert ("| `d6` | tag_pi05 | 2 | 40 (80 / 0) | 40 (w = 1.25, background) | 60 | +0 / -0 (p 1) | +0 / -0 (p 1) "
+    assert ("| `d6` | tag_pi05 | 2 | 40 (80 / 0) | 40 (w = 1.25, background) | 60 | 0 (0 / 0) | +0 / -0 (p 1) "
+            "| +0 / -0 (p 1) "
             "| 40 | +0 / -0 (p 1) |") in text  # the swap changes nothing on this base either
     assert "- tag_smolvla: not evaluated yet: `lerobot-tag-experiment --config_path=x.yaml` trains" in text
     assert "trains and evaluates it.\n\nThe same 600 demonstrations" in text  # the list ends before the paragraph
@@ -61,6 +64,16 @@ def test_one_base_alone_is_not_compared(tmp_path):
     text = "\n".join(bases_section({"tag_pi0": tmp_path / "pi0", "tag_pi05": tmp_path / "pi05"}))
     assert "Not enough bases evaluated yet" in text and "- tag_pi05: not evaluated yet." in text
     assert "| `d6` |" not in text
+
+
+def test_no_object_is_given_per_seed(tmp_path):
+    # 10 scenes of d6 per seed, 4 successes each; seed 1's 6 failures reach nothing, seed 2's a wrong object
+    pi0, pi05 = tmp_path / "pi0", tmp_path / "pi05"
+    for root, policy in ((pi0, "tag_pi0"), (pi05, "tag_pi05")):
+        for seed, wrong in ((1, np.zeros(10, bool)), (2, ~_arange(10, 4))):
+            _cell(root, policy, 0.1, seed, "d6", 1.0, None, _arange(10, 4), wrong=wrong)
+    text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
+    assert "| `d6` | tag_pi05 | 2 | 40 (40 / 40) | - | 30 | 30 (60 / 0) |" in text
 
 
 def _sensitivity(root, run, policy, prob, seed, ratio):
@@ -82,6 +95,8 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
     _sensitivity(pi0, "prob0.1_seed1", "tag_pi0", 0.1, 1, 0.78)
     _sensitivity(smol, "tag_smolvla_prob0.1_seed1", "tag_smolvla", 0.1, 1, 0.12)
     text = "\n".join(bases_section({"tag_pi0": pi0, "tag_smolvla": smol}))
+    # these cells' failures reach no object at all: 20 of 30 scenes at w = 1, none of them a wrong object
+    assert "| `d6` | tag_pi0 | 1 | 33 (33) | 60 (w = 1.25, background) | 0 | 67 (67) | +8 / -0" in text
     assert ("- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6, near): "
             "tag_pi0 (seeds 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seeds 1) +0 / -0 (p 1): no clear "
             "change. The bases differ. The paper's claim (more successes) holds on tag_pi0 only.") in text
