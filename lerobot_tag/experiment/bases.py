@@ -113,9 +113,26 @@ def _pair_over(stats: list[CellStats], q: Question, settings: list[str]) -> Pair
     return sum(each[1:], each[0])
 
 
-def agreement(measured: dict[str, list[CellStats]]) -> list[str]:
+def non_readers(bases: dict[str, Path]) -> dict[str, set[tuple[float, int]]]:
+    """Per base, the (prob, training seed) of each run whose sensitivity record says it does not read its
+    instruction (runs without a record are not in it)."""
+    return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in load_sensitivity(Path(d)) if not r["grounds"]}
+            for b, d in bases.items()}
+
+
+def _seeds_text(cell: CellStats, non_reading: set[tuple[float, int]]) -> str:
+    text = f"seeds {', '.join(map(str, cell.seeds))}"
+    blind = [str(s) for s in cell.seeds if (cell.prob, s) in non_reading]
+    return text + (f"; not reading its instruction: {', '.join(blind)}" if blind else "")
+
+
+def agreement(measured: dict[str, list[CellStats]],
+              non_reading: dict[str, set[tuple[float, int]]] | None = None) -> list[str]:
     """Markdown bullets: each question's scene-paired answer per base, pooled over the settings that every base
-    with both cells has, then whether the bases agree with each other and with the paper."""
+    with both cells has, then whether the bases agree with each other and with the paper. Each base's seeds are
+    named, and among them those that ``non_reading`` (see :func:`non_readers`) says do not read the instruction,
+    so that an answer pooled from seeds at chance is not taken for the base's."""
+    non_reading = non_reading or {}
     lines = []
     for q in QUESTIONS:
         have = {b: [s for s in SETTINGS if _find(st, s, *q.before) and _find(st, s, *q.after)]
@@ -130,8 +147,8 @@ def agreement(measured: dict[str, list[CellStats]]) -> list[str]:
             lines.append(f"- **{q.label}**: no setting has these cells on every base ({each}).")
             continue
         verdicts = {b: q.verdict(d) for b, d in answers.items()}
-        seeds = {b: ", ".join(map(str, _find(measured[b], common[0], *q.after).seeds)) for b in answers}
-        each = "; ".join(f"{b} (seeds {seeds[b]}) +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}"
+        seeds = {b: _seeds_text(_find(measured[b], common[0], *q.after), non_reading.get(b, set())) for b in answers}
+        each = "; ".join(f"{b} ({seeds[b]}) +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}"
                          for b, d in answers.items())
         unevaluated = sorted(set(measured) - set(answers))
         if len(answers) < 2:
@@ -239,7 +256,7 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     for setting in SETTINGS:
         lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
     lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
-              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured), "",
+              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_readers(bases)), "",
               "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
               *grounding_lines(bases, cells), ""]
     if image is not None and plot_bases(measured, image):

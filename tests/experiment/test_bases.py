@@ -98,15 +98,16 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
     # these cells' failures reach no object at all: 20 of 30 scenes at w = 1, none of them a wrong object
     assert "| `d6` | tag_pi0 | 1 | 33 (33) | 60 (w = 1.25, background) | 0 | 67 (67) | +8 / -0" in text
     assert ("- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6, near): "
-            "tag_pi0 (seeds 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seeds 1) +0 / -0 (p 1): no clear "
-            "change. The bases differ. The paper's claim (more successes) holds on tag_pi0 only.") in text
+            "tag_pi0 (seeds 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seeds 1; not reading its "
+            "instruction: 1) +0 / -0 (p 1): no clear change. The bases differ. The paper's claim (more successes) "
+            "holds on tag_pi0 only.") in text
     # no scene reaches a wrong object in these cells: the bases agree, and neither shows the paper's claim
-    assert ("tag_smolvla (seeds 1) +0 / -0 (p 1): no clear change. The bases agree: no clear change. The paper's "
-            "claim (fewer wrong-object executions) holds on no base here.") in text
+    assert ("tag_smolvla (seeds 1; not reading its instruction: 1) +0 / -0 (p 1): no clear change. The bases "
+            "agree: no clear change. The paper's claim (fewer wrong-object executions) holds on no base here.") in text
     # the swap alone: tag_pi0 gains 5 + 5 scenes (p 0.002), tag_smolvla loses 10 + 10
     assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6, near): tag_pi0 "
-            "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1) +0 / -20 (p 1.9e-06): fewer "
-            "successes. The bases differ. The paper does not measure this alone.") in text
+            "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1; not reading its instruction: 1) "
+            "+0 / -20 (p 1.9e-06): fewer successes. The bases differ. The paper does not measure this alone.") in text
     assert "background against erase" not in text  # no erase cell: the question is left out, not answered
     # each base's measured runs, then those with cells but no record (their baselines here)
     assert "- tag_pi0: prob0.1_seed1 yes (0.78); not measured: prob0_seed1\n" in text
