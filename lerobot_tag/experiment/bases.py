@@ -113,11 +113,11 @@ def _pair_over(stats: list[CellStats], q: Question, settings: list[str]) -> Pair
     return sum(each[1:], each[0])
 
 
-def non_readers(bases: dict[str, Path]) -> dict[str, set[tuple[float, int]]]:
-    """Per base, the (prob, training seed) of each run whose sensitivity record says it does not read its
-    instruction (runs without a record are not in it)."""
-    return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in load_sensitivity(Path(d)) if not r["grounds"]}
-            for b, d in bases.items()}
+def non_readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, int]]]:
+    """Per base, the (prob, training seed) of each run whose sensitivity record (base -> its records) says it
+    does not read its instruction; runs without a record are not in it."""
+    return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in rs if not r["grounds"]}
+            for b, rs in records.items()}
 
 
 def _seeds_text(cell: CellStats, non_reading: set[tuple[float, int]]) -> str:
@@ -173,15 +173,14 @@ def agreement(measured: dict[str, list[CellStats]],
     return lines
 
 
-def grounding_lines(bases: dict[str, Path], cells: dict[str, list[dict]]) -> list[str]:
-    """Per base, which training runs read their instruction (the sensitivity stage), so that a pool dragged
+def grounding_lines(records: dict[str, list[dict]], cells: dict[str, list[dict]]) -> list[str]:
+    """Per base, which training runs read their instruction (its sensitivity records), so that a pool dragged
     towards chance by a seed that never grounded is seen as such; then its runs with cells but no record."""
     lines = []
-    for base, results_dir in bases.items():
-        records = load_sensitivity(Path(results_dir))
+    for base, base_records in records.items():
         runs = [f"{r['run']} {'yes' if r['grounds'] else '**no**'} ({r['instruction_change'] / r['chunk_norm']:.2f})"
-                for r in records]
-        unmeasured = unmeasured_runs(records, [c["run"] for c in cells[base]])
+                for r in base_records]
+        unmeasured = unmeasured_runs(base_records, [c["run"] for c in cells[base]])
         if unmeasured:  # e.g. a run whose checkpoint was lost before the sensitivity stage existed
             runs.append(f"not measured: {', '.join(unmeasured)}")
         lines.append(f"- {base}: {'; '.join(runs) or 'not measured'}")
@@ -229,7 +228,9 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     """Markdown lines comparing the bases (policy type -> results folder); each base without cells gets the
     command that makes them. ``image`` is where the scale-curve plot goes, ``image_link`` how the page links it."""
     title = "## Does TAG's effect depend on the base?"
-    cells = {base: base_cells(d) for base, d in bases.items()}  # read once, for the tables and the grounding list
+    # read once, for the tables, the agreement lines and the grounding list
+    cells = {base: base_cells(d) for base, d in bases.items()}
+    records = {base: load_sensitivity(Path(d)) for base, d in bases.items()}
     measured = {b: s for b, c in cells.items() if (s := base_stats(c))}
     lines = [title, ""]
     missing = [b for b in bases if b not in measured]
@@ -244,21 +245,20 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
         "The same 600 demonstrations, training recipe and held-out scenes for every base, tiny size, "
         "counterfactual prob 0.1 unless a column says otherwise. `unguided`: success % at w = 1, pooled (each "
         "seed's); `best guided`: the best every-step cell; `no object`: % of episodes that reached neither the "
-        "target nor another object (timed out), pooled (each seed's); `w = 1.25 vs w = 1`: scenes the paper's guidance "
-        "gained / lost (success, then wrong object), background; `swap`: w = 1 of prob 0.1 against the "
+        "target nor another object (timed out), pooled (each seed's); `w = 1.25 vs w = 1`: scenes the paper's "
+        "guidance gained / lost (success, then wrong object), background; `swap`: w = 1 of prob 0.1 against the "
         "baseline prob 0, scene by scene. p: exact sign test.", "",
         "| setting | base | seeds | unguided | best guided | wrong object (w = 1) | no object (w = 1) | "
-        "w = 1.25 vs w = 1: success | "
-        "w = 1.25 vs w = 1: wrong object | baseline (prob 0) | swap vs baseline |",
+        "w = 1.25 vs w = 1: success | w = 1.25 vs w = 1: wrong object | baseline (prob 0) | swap vs baseline |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     rows = {b: base_rows(b, s) for b, s in measured.items()}
     for setting in SETTINGS:
         lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
     lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
-              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_readers(bases)), "",
+              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_readers(records)), "",
               "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
-              *grounding_lines(bases, cells), ""]
+              *grounding_lines(records, cells), ""]
     if image is not None and plot_bases(measured, image):
         lines += [f"![success against the guidance scale, per base]({image_link or image})", ""]
     return lines
