@@ -120,10 +120,17 @@ def non_readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, in
             for b, rs in records.items()}
 
 
-def _seeds_text(cell: CellStats, non_reading: set[tuple[float, int]]) -> str:
-    text = f"seeds {', '.join(map(str, cell.seeds))}"
-    blind = [str(s) for s in cell.seeds if (cell.prob, s) in non_reading]
-    return text + (f"; not reading its instruction: {', '.join(blind)}" if blind else "")
+def _seeds_text(before: CellStats, after: CellStats, non_reading: set[tuple[float, int]]) -> str:
+    """The training seeds that the two cells share (those the paired test counts), then those among them whose run
+    does not read its instruction, each arm's named by its prob when the two cells come from different arms."""
+    seeds = sorted(set(before.seeds) & set(after.seeds))
+    arms = [after.prob] if before.prob == after.prob else [after.prob, before.prob]
+    blind = {prob: [str(s) for s in seeds if (prob, s) in non_reading] for prob in arms}
+    text = f"seeds {', '.join(map(str, seeds))}"
+    if len(arms) == 1:
+        return text + (f"; not reading its instruction: {', '.join(blind[arms[0]])}" if blind[arms[0]] else "")
+    named = [f"{', '.join(b)} (prob {prob:g})" for prob, b in blind.items() if b]
+    return text + (f"; not reading its instruction: {'; '.join(named)}" if named else "")
 
 
 def agreement(measured: dict[str, list[CellStats]],
@@ -147,7 +154,8 @@ def agreement(measured: dict[str, list[CellStats]],
             lines.append(f"- **{q.label}**: no setting has these cells on every base ({each}).")
             continue
         verdicts = {b: q.verdict(d) for b, d in answers.items()}
-        seeds = {b: _seeds_text(_find(measured[b], common[0], *q.after), non_reading.get(b, set())) for b in answers}
+        seeds = {b: _seeds_text(_find(measured[b], common[0], *q.before), _find(measured[b], common[0], *q.after),
+                               non_reading.get(b, set())) for b in answers}
         each = "; ".join(f"{b} ({seeds[b]}) +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}"
                          for b, d in answers.items())
         unevaluated = sorted(set(measured) - set(answers))

@@ -106,8 +106,9 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
             "agree: no clear change. The paper's claim (fewer wrong-object executions) holds on no base here.") in text
     # the swap alone: tag_pi0 gains 5 + 5 scenes (p 0.002), tag_smolvla loses 10 + 10
     assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6, near): tag_pi0 "
-            "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1; not reading its instruction: 1) "
-            "+0 / -20 (p 1.9e-06): fewer successes. The bases differ. The paper does not measure this alone.") in text
+            "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1; not reading its instruction: 1 "
+            "(prob 0.1)) +0 / -20 (p 1.9e-06): fewer successes. The bases differ. The paper does not measure this "
+            "alone.") in text
     assert "background against erase" not in text  # no erase cell: the question is left out, not answered
     # each base's measured runs, then those with cells but no record (their baselines here)
     assert "- tag_pi0: prob0.1_seed1 yes (0.78); not measured: prob0_seed1\n" in text
@@ -127,3 +128,23 @@ def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
             "(seeds 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes. The paper's claim "
             "(more successes) holds on every base here.") in text
     assert "- tag_pi05: not measured: tag_pi05_prob0.1_seed1" in text  # it has cells but no sensitivity record
+
+
+def test_swap_question_names_shared_seeds_and_non_readers_of_both_arms(tmp_path):
+    # tag_pi05: prob 0.1 on seeds 1 and 2, the baseline on seed 1 only, so the swap pairs seed 1 alone; its prob 0.1
+    # run and its baseline both fail the sensitivity check, and seed 2 (not paired) is left out of the label
+    pi0, pi05 = tmp_path / "pi0", tmp_path / "pi05"
+    for root, policy, seeds0 in ((pi0, "tag_pi0", (1, 2)), (pi05, "tag_pi05", (1,))):
+        for seed in (1, 2):
+            _cell(root, policy, 0.1, seed, "d6", 1.0, None, _arange(20, 10))
+        for seed in seeds0:
+            _cell(root, policy, 0.0, seed, "d6", 1.0, None, _arange(20, 5))
+    _sensitivity(pi05, "tag_pi05_prob0.1_seed1", "tag_pi05", 0.1, 1, 0.27)
+    _sensitivity(pi05, "tag_pi05_prob0.1_seed2", "tag_pi05", 0.1, 2, 0.5)
+    _sensitivity(pi05, "tag_pi05_prob0_seed1", "tag_pi05", 0.0, 1, 0.1)
+    _sensitivity(pi0, "prob0_seed2", "tag_pi0", 0.0, 2, 0.1)
+    text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
+    assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6): tag_pi0 "
+            "(seeds 1, 2; not reading its instruction: 2 (prob 0)) +10 / -0 (p 0.002): more successes; tag_pi05 "
+            "(seeds 1; not reading its instruction: 1 (prob 0.1); 1 (prob 0)) +5 / -0 (p 0.062): no clear change."
+            ) in text
