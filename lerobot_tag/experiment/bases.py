@@ -15,6 +15,8 @@ from pathlib import Path
 
 from .cells import CellStats, Paired, load_cells, matched_seeds, paired, pool, split_schedule_sweep, versus
 from .grounding import load_sensitivity, unmeasured_runs
+from .grounding_curve import curve_lines, load_curves, plot_curves
+from .sensitivity import GROUNDING_RATIO
 
 SETTINGS = ("d6", "near", "nominal", "lookalike")
 PAPER_SCALE = 1.25
@@ -267,6 +269,29 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
               "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_readers(records)), "",
               "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
               *grounding_lines(records, cells), ""]
+    lines += training_lines(bases, records, image, image_link)
     if image is not None and plot_bases(measured, image):
         lines += [f"![success against the guidance scale, per base]({image_link or image})", ""]
+    return lines
+
+
+def training_lines(bases: dict[str, Path], records: dict[str, list[dict]], image: Path | None,
+                   image_link: str | None = None) -> list[str]:
+    """Each run's ratio over training (experiment/grounding_curve.py), then the measured runs without one; the
+    plot goes beside ``image``, linked beside ``image_link``."""
+    curves = [c for d in bases.values() for c in load_curves(Path(d))]
+    if not curves:
+        return []
+    have = {c["run"] for c in curves}
+    without = sorted(r["run"] for rs in records.values() for r in rs if r["run"] not in have)
+    lines = ["The same ratio at each checkpoint that training kept (a run still rising at its last step may read "
+             "its instruction with a longer schedule; one flat below the threshold will not):", "",
+             *curve_lines(curves)]
+    if without:
+        lines.append(f"- no curve (training checkpoints gone before it was measured): {', '.join(without)}")
+    lines.append("")
+    plot = image.with_name(f"{image.stem}_grounding.png") if image is not None else None
+    if plot is not None and plot_curves(curves, plot, GROUNDING_RATIO):
+        link = Path(image_link).with_name(plot.name).as_posix() if image_link else plot.as_posix()
+        lines += [f"![sensitivity ratio over training, per run]({link})", ""]
     return lines

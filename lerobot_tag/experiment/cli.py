@@ -24,6 +24,7 @@ from lerobot.configs import parser
 
 from ..envs.inpainted_background import BACKGROUND_SOURCES
 from . import commands, provenance
+from .grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
 from .plan import DEFAULT_POLICY_TYPE, EvalPlan, TrainRun, parse_setting
 
 STAGES = ("record", "train", "sensitivity", "eval", "report")
@@ -199,6 +200,27 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
         logger.info("%s %s its instruction (change %.2f of the chunk norm)", run.name,
                     "reads" if result["grounds"] else "does NOT read",
                     result["instruction_change"] / result["chunk_norm"])
+    for run in cfg.runs:
+        env = run_sensitivity_curve(cfg, run, measure, env)
+
+
+def run_sensitivity_curve(cfg: ExperimentConfig, run: TrainRun, measure, env: dict | None) -> dict | None:
+    """The run's sensitivity at each checkpoint its training kept under ``output_dir`` (experiment/
+    grounding_curve.py); nothing to do once that folder is gone. Returns the environment part of provenance."""
+    checkpoints = training_checkpoints(cfg.train_dir(run))
+    if not checkpoints:
+        return env
+    env = env or provenance.environment()
+    header = {"run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
+              "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
+              "episodes": SENSITIVITY_EPISODES, "first_episode_seed": cfg.eval_seed}
+    # guidance scales are not needed for the ratio: w = 1 only, with the black uncond (no extra rendering)
+    measure_curve(Path(cfg.results_dir) / run.name / CURVE_FILE, header, checkpoints,
+                  lambda ckpt: measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES,
+                                       seed=cfg.eval_seed, scales=(), modes=("black",),
+                                       background_source=cfg.counterfactual_source),
+                  Path(cfg.output_dir), env)
+    return env
 
 
 def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cell, env: dict) -> None:

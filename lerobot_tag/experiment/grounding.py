@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .grounding_curve import curve_lines, load_curves
 from .sensitivity import GROUNDING_RATIO
 
 
@@ -54,4 +55,7 @@ def grounding_section(results_dir: Path, command: str, runs: list[str] = ()) -> 
             f"| {r['run']} | {r['policy_type']} | {r['counterfactual_prob']:g} | {r['train_seed']} | "
             f"{r['chunk_norm']:.2f} | {r['instruction_change']:.2f} | {ratio:.2f} | "
             f"{'yes' if r['grounds'] else '**no**'} | {f'`{sha[:12]}`' if sha else 'unrecorded'} |")
-    return lines + ["", *missing]
+    curves = curve_lines(load_curves(results_dir))
+    over_training = ["", "The ratio at each checkpoint that training kept (`sensitivity_curve.json`):", "",
+                     *curves] if curves else []
+    return lines + over_training + ["", *missing]

@@ -76,6 +76,11 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     sens = json.loads(sens_path.read_text())
     assert sens["provenance"]["checkpoint"] == source["checkpoint"] and sens["policy_type"] == "tag_pi0"
     assert sens["episodes"] == 20 and isinstance(sens["grounds"], bool) and sens["chunk_norm"] > 0
+    # ... and at each checkpoint training kept; the last is the same checkpoint, so it measures the same ratio
+    curve = json.loads((tmp_path / "results" / "prob0.5_seed7" / "sensitivity_curve.json").read_text())
+    assert [p["step"] for p in curve["points"]] == [2, 4]
+    assert curve["points"][1]["provenance"]["checkpoint"] == source["checkpoint"]
+    assert curve["points"][1]["instruction_change"] == pytest.approx(sens["instruction_change"], rel=1e-5)
 
     report = (tmp_path / "docs" / "results.md").read_text()
     assert "## Does each run read its instruction?" in report and "| prob0.5_seed7 |" in report
@@ -88,6 +93,7 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     third = run_experiment(tmp_path, "--train.steps=4", "--stages=[record,train,sensitivity,eval]")
     assert third.returncode == 0 and "$ " not in third.stdout, third.stdout[-2000:]
     assert sens_path.stat().st_mtime_ns == measured  # the same checkpoint is not measured twice
+    assert json.loads((tmp_path / "results" / "prob0.5_seed7" / "sensitivity_curve.json").read_text()) == curve
 
 
 @pytest.mark.slow

@@ -1,0 +1,102 @@
+"""Does a run learn to read its instruction, and when? The sensitivity ratio (experiment/sensitivity.py) at every
+checkpoint that training kept, in ``<results_dir>/<run>/sensitivity_curve.json``.
+
+A run below the threshold at its last step is either one that will never read its instruction or one still
+learning to; the ratio over training tells the two apart, and so whether a longer schedule is worth its cost.
+Each point names its checkpoint's sha256, so a retrain is measured again rather than mixed with the old one.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from . import commands, provenance
+
+CURVE_FILE = "sensitivity_curve.json"
+
+
+def training_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
+    """(step, pretrained_model) of each numbered checkpoint under ``train_dir`` that has its weights, by step."""
+    ckpts = Path(train_dir) / "checkpoints"
+    found = [(int(p.name), p / "pretrained_model") for p in ckpts.glob("*") if p.name.isdigit()] if ckpts.is_dir() \
+        else []
+    return sorted((s, p) for s, p in found if commands.has_weights(p))
+
+
+def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]], measure, output_dir: Path,
+                  env: dict) -> dict:
+    """The curve in ``path`` brought up to date with ``checkpoints``: a step whose checkpoint is unchanged keeps its
+    point, any other is measured with ``measure(pretrained_model) -> sensitivity result``. Each point records its
+    own provenance (checkpoint, then ``env``: software, commit, machine), since points of one curve may be measured
+    in different sessions. The file is rewritten atomically after every point, so an interrupted stage resumes
+    where it stopped."""
+    from tqdm import tqdm
+
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    points = {p["step"]: p for p in old.get("points", [])}
+    hashed = [(step, ckpt, provenance.checkpoint(ckpt, output_dir)) for step, ckpt in checkpoints]
+    todo = [(s, c, src) for s, c, src in hashed
+            if provenance.checkpoint_sha(points.get(s, {})) != src["checkpoint"]["sha256"]]
+    changed = {s for s, _, _ in todo}
+    if changed & points.keys():  # a kept step's checkpoint changed: another training, so keep only confirmed points
+        on_disk = {s for s, _, _ in hashed}
+        points = {s: p for s, p in points.items() if s in on_disk - changed}
+    curve = {**header, "points": sorted(points.values(), key=lambda p: p["step"])}
+    for step, ckpt, source in tqdm(todo, desc=f"sensitivity over training ({header['run']})", unit="ckpt"):
+        result = measure(ckpt)
+        points[step] = {"step": step, "chunk_norm": result["chunk_norm"],
+                        "instruction_change": result["instruction_change"], "grounds": result["grounds"],
+                        "provenance": {"status": "recorded", **source, **env}}
+        curve = {**header, "points": sorted(points.values(), key=lambda p: p["step"])}
+        commands.write_json_atomic(path, curve)
+    return curve
+
+
+def load_curves(results_dir: Path) -> list[dict]:
+    """Every run's curve under ``results_dir``, sorted by (policy type, prob, seed)."""
+    curves = [json.loads(p.read_text()) for p in Path(results_dir).glob(f"*/{CURVE_FILE}")]
+    return sorted(curves, key=lambda c: (c["policy_type"], -c["counterfactual_prob"], c["train_seed"]))
+
+
+def ratios(curve: dict) -> list[tuple[int, float]]:
+    return [(p["step"], p["instruction_change"] / p["chunk_norm"]) for p in curve["points"]]
+
+
+def curve_lines(curves: list[dict]) -> list[str]:
+    """One markdown bullet per run: its ratio at each kept step."""
+    lines = []
+    for c in curves:
+        pts = ratios(c)
+        if pts:
+            lines.append(f"- {c['run']}: {', '.join(f'{r:.2f}' for _, r in pts)} "
+                         f"(steps {', '.join(str(s) for s, _ in pts)})")
+    return lines
+
+
+def plot_curves(curves: list[dict], path: Path, threshold: float) -> bool:
+    """The ratio against the training step, one line per run (one colour per policy type), with the threshold."""
+    curves = [c for c in curves if c["points"]]
+    if not curves:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {t: f"C{i}" for i, t in enumerate(sorted({c["policy_type"] for c in curves}))}
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for c in curves:
+        steps, values = zip(*ratios(c), strict=True)
+        ax.plot(steps, values, marker="o", color=colours[c["policy_type"]],
+                linestyle="-" if c["counterfactual_prob"] > 0 else "--", label=c["run"])
+    ax.axhline(threshold, color="gray", linestyle=":", label=f"threshold {threshold}")
+    ax.set_xlabel("training step")
+    ax.set_ylabel("distractor named / chunk norm")
+    ax.set_title("Does the run read its instruction? (over training)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
