@@ -284,8 +284,8 @@ def training_lines(bases: dict[str, Path], records: dict[str, list[dict]], image
         return []
     have = {c["run"] for c in curves}
     without = sorted(r["run"] for rs in records.values() for r in rs if r["run"] not in have)
-    lines = ["The same ratio at each checkpoint that training kept (a run still rising at its last step may read "
-             "its instruction with a longer schedule; one flat below the threshold will not):", "",
+    lines = ["The same ratio at each checkpoint that training kept: is a run below the threshold still rising at "
+             "its last step, or flat?", "",
              *curve_lines(curves)]
     if without:
         lines.append(f"- no curve (training checkpoints gone before it was measured): {', '.join(without)}")
