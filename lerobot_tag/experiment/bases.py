@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .cells import CellStats, Paired, load_cells, matched_seeds, paired, pool, split_schedule_sweep, versus
+from .figures import save_figure
 from .grounding import load_sensitivity, unmeasured_runs
 from .grounding_curve import curve_lines, load_curves, plot_curves
 from .sensitivity import GROUNDING_RATIO
@@ -226,10 +227,7 @@ def plot_bases(all_stats: dict[str, list[CellStats]], path: Path, mode: str = "b
         ax.set_ylabel("success % (95% Wilson CI)")
         ax.set_title(setting)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
     return True
 
 

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from . import commands, provenance
+from .figures import save_figure
 
 CURVE_FILE = "sensitivity_curve.json"
 
@@ -95,8 +96,5 @@ def plot_curves(curves: list[dict], path: Path, threshold: float) -> bool:
     ax.set_ylabel("distractor named / chunk norm")
     ax.set_title("Does the run read its instruction? (over training)")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
     return True

@@ -29,6 +29,7 @@ from .cells import (
     split_schedule_sweep,
 )
 from .claims import comparison, summary
+from .figures import save_figure
 from .grounding import grounding_section
 from .plan import parse_setting
 from .provenance import describe
@@ -69,15 +70,6 @@ def grid_tables(stats: list[CellStats], policy: str) -> list[str]:
 def _series_label(prob: float, scale: float, mode: str | None) -> str:
     """A (training, cell) column of the per-setting table and bar plot."""
     return ("baseline" if prob == 0 else f"tag p={prob:g}") + (", w=1" if scale == 1 else f", w={scale:g} {mode}")
-
-
-def _save(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def settings_table(stats: list[CellStats], mode: str) -> list[str]:
@@ -163,7 +155,7 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
                     ax.plot(*zip(*points, strict=True), marker=".", color=colours[i % len(colours)],
                             ls=styles[j % len(styles)], label=f"{mode}, seed {seed}" if i == 0 or j == 0 else None)
             _scale_axes(ax, stats, setting, "success % (each seed alone)", f"{setting}: each training seed")
-    _save(fig, path)
+    save_figure(fig, path)
     return True
 
 
@@ -218,7 +210,7 @@ def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:
     ax.set_xticks(range(len(settings)), settings, rotation=20)
     ax.set_ylabel("success % (95% Wilson CI)")
     ax.legend(fontsize=8)
-    _save(fig, path)
+    save_figure(fig, path)
     return True
 
 
