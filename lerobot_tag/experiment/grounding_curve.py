@@ -18,11 +18,13 @@ CURVE_FILE = "sensitivity_curve.json"
 
 
 def training_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
-    """(step, pretrained_model) of each numbered checkpoint under ``train_dir`` that has its weights, by step."""
+    """(step, pretrained_model) of each finished numbered checkpoint under ``train_dir``, by step. LeRobot writes
+    ``training_state/`` after the whole ``pretrained_model/``, so a checkpoint counts once its training step is
+    saved: one that a running training is still writing is left for the next rerun."""
     ckpts = Path(train_dir) / "checkpoints"
-    found = [(int(p.name), p / "pretrained_model") for p in ckpts.glob("*") if p.name.isdigit()] if ckpts.is_dir() \
-        else []
-    return sorted((s, p) for s, p in found if commands.has_weights(p))
+    found = [p for p in ckpts.glob("*") if p.name.isdigit()] if ckpts.is_dir() else []
+    done = [p for p in found if (p / "training_state" / "training_step.json").is_file()]
+    return sorted((int(p.name), p / "pretrained_model") for p in done if commands.has_weights(p / "pretrained_model"))
 
 
 def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]], measure, output_dir: Path,

@@ -17,6 +17,8 @@ def _checkpoint(train_dir, step, weights=b"w"):
     d.mkdir(parents=True, exist_ok=True)
     (d / "model.safetensors").write_bytes(weights + str(step).encode())
     (d / "train_config.json").write_text("{}")
+    (d.parent / "training_state").mkdir(exist_ok=True)
+    (d.parent / "training_state" / "training_step.json").write_text(f'{{"step": {step}}}')
     return d
 
 
@@ -38,6 +40,7 @@ def test_training_checkpoints_are_the_numbered_ones_with_weights_by_step(tmp_pat
     for step in (2000, 1000, 10000):
         _checkpoint(tmp_path, step)
     (tmp_path / "checkpoints" / "003000" / "pretrained_model").mkdir(parents=True)  # being written: no weights
+    (_checkpoint(tmp_path, 4000).parent / "training_state" / "training_step.json").unlink()  # weights, no state yet
     (tmp_path / "checkpoints" / "last").mkdir()
     assert [s for s, _ in training_checkpoints(tmp_path)] == [1000, 2000, 10000]
     assert training_checkpoints(tmp_path / "gone") == []
