@@ -2,7 +2,7 @@
 checkpoint that training kept, in ``<results_dir>/<run>/sensitivity_curve.json``.
 
 A run below the threshold at its last step is either one that will never read its instruction or one still
-learning to; the ratio over training tells the two apart, and so whether a longer schedule is worth its cost.
+learning to; the ratio over training helps tell the two apart, and so whether a longer schedule is worth its cost.
 Each point names its checkpoint's sha256, so a retrain is measured again rather than mixed with the old one.
 """
 
