@@ -18,6 +18,7 @@ import logging
 import platform
 import time
 from dataclasses import asdict, dataclass, field
+from functools import cache
 from pathlib import Path
 
 from lerobot.configs import parser
@@ -180,7 +181,7 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
     whose checkpoint changed since it was measured is measured again."""
     from .sensitivity import measure
 
-    env = None  # the software and machine part, measured once for the stage (as the eval stage does)
+    environment = cache(provenance.environment)  # the software and machine part, measured once for the stage
     for run in cfg.runs:
         ckpt, path = cfg.checkpoint(run), sensitivity_path(cfg, run)
         if not commands.has_weights(ckpt):
@@ -191,26 +192,25 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
             continue
         result = measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES, seed=cfg.eval_seed,
                          background_source=cfg.counterfactual_source)
-        env = env or provenance.environment()
         commands.write_json_atomic(path, {
             "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
             "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source, **result,
-            "provenance": {"status": "recorded", **source, **env},
+            "provenance": {"status": "recorded", **source, **environment()},
         })
         logger.info("%s %s its instruction (change %.2f of the chunk norm)", run.name,
                     "reads" if result["grounds"] else "does NOT read",
                     result["instruction_change"] / result["chunk_norm"])
     for run in cfg.runs:
-        env = run_sensitivity_curve(cfg, run, measure, env)
+        run_sensitivity_curve(cfg, run, measure, environment)
 
 
-def run_sensitivity_curve(cfg: ExperimentConfig, run: TrainRun, measure, env: dict | None) -> dict | None:
+def run_sensitivity_curve(cfg: ExperimentConfig, run: TrainRun, measure, environment) -> None:
     """The run's sensitivity at each checkpoint its training kept under ``output_dir`` (experiment/
-    grounding_curve.py); nothing to do once that folder is gone. Returns the environment part of provenance."""
+    grounding_curve.py); nothing to do once that folder is gone. ``environment()`` gives the software and machine
+    part of provenance."""
     checkpoints = training_checkpoints(cfg.train_dir(run))
     if not checkpoints:
-        return env
-    env = env or provenance.environment()
+        return
     header = {"run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
               "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
               "episodes": SENSITIVITY_EPISODES, "first_episode_seed": cfg.eval_seed}
@@ -219,8 +219,7 @@ def run_sensitivity_curve(cfg: ExperimentConfig, run: TrainRun, measure, env: di
                   lambda ckpt: measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES,
                                        seed=cfg.eval_seed, scales=(), modes=("black",),
                                        background_source=cfg.counterfactual_source),
-                  Path(cfg.output_dir), env)
-    return env
+                  Path(cfg.output_dir), environment)
 
 
 def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cell, env: dict) -> None:

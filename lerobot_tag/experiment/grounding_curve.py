@@ -9,6 +9,7 @@ Each point names its checkpoint's sha256, so a retrain is measured again rather 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 from . import commands, provenance
@@ -28,12 +29,12 @@ def training_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
 
 
 def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]], measure, output_dir: Path,
-                  env: dict) -> dict:
+                  environment: Callable[[], dict]) -> dict:
     """The curve in ``path`` brought up to date with ``checkpoints``: a step whose checkpoint is unchanged keeps its
     point, any other is measured with ``measure(pretrained_model) -> sensitivity result``. Each point records its
-    own provenance (checkpoint, then ``env``: software, commit, machine), since points of one curve may be measured
-    in different sessions. The file is rewritten atomically after every point, so an interrupted stage resumes
-    where it stopped."""
+    own provenance (checkpoint, then ``environment()``: software, commit, machine; called only when a point is
+    measured), since points of one curve may be measured in different sessions. The file is rewritten atomically
+    after every point, so an interrupted stage resumes where it stopped."""
     from tqdm import tqdm
 
     old = json.loads(path.read_text()) if path.is_file() else {}
@@ -45,15 +46,17 @@ def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]],
     if changed & points.keys():  # a kept step's checkpoint changed: another training, so keep only confirmed points
         on_disk = {s for s, _, _ in hashed}
         points = {s: p for s, p in points.items() if s in on_disk - changed}
-    curve = {**header, "points": sorted(points.values(), key=lambda p: p["step"])}
+
+    def curve() -> dict:
+        return {**header, "points": sorted(points.values(), key=lambda p: p["step"])}
+
     for step, ckpt, source in tqdm(todo, desc=f"sensitivity over training ({header['run']})", unit="ckpt"):
         result = measure(ckpt)
         points[step] = {"step": step, "chunk_norm": result["chunk_norm"],
                         "instruction_change": result["instruction_change"], "grounds": result["grounds"],
-                        "provenance": {"status": "recorded", **source, **env}}
-        curve = {**header, "points": sorted(points.values(), key=lambda p: p["step"])}
-        commands.write_json_atomic(path, curve)
-    return curve
+                        "provenance": {"status": "recorded", **source, **environment()}}
+        commands.write_json_atomic(path, curve())
+    return curve()
 
 
 def load_curves(results_dir: Path) -> list[dict]:

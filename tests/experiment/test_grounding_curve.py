@@ -51,10 +51,10 @@ def test_curve_resumes_after_an_interruption_and_keeps_unchanged_points(tmp_path
     for step in (1000, 2000, 3000):
         _checkpoint(train, step)
     with pytest.raises(RuntimeError):
-        measure_curve(path, HEADER, training_checkpoints(train), FakeMeasure(fail_at=2000), tmp_path, ENV)
+        measure_curve(path, HEADER, training_checkpoints(train), FakeMeasure(fail_at=2000), tmp_path, lambda: ENV)
     assert [p["step"] for p in json.loads(path.read_text())["points"]] == [1000]  # the finished point is kept
     again = FakeMeasure()
-    curve = measure_curve(path, HEADER, training_checkpoints(train), again, tmp_path, ENV)
+    curve = measure_curve(path, HEADER, training_checkpoints(train), again, tmp_path, lambda: ENV)
     assert again.calls == [2000, 3000]
     assert [p["instruction_change"] / p["chunk_norm"] for p in curve["points"]] == [0.1, 0.2, 0.3]
     assert curve["points"][0]["provenance"]["git"] == ENV["git"] and curve["run"] == HEADER["run"]
@@ -62,7 +62,7 @@ def test_curve_resumes_after_an_interruption_and_keeps_unchanged_points(tmp_path
     # a finished curve is not measured again, even when older checkpoints are no longer on disk
     (train / "checkpoints" / "001000" / "pretrained_model" / "model.safetensors").unlink()
     idle = FakeMeasure()
-    assert measure_curve(path, HEADER, training_checkpoints(train), idle, tmp_path, ENV) == curve
+    assert measure_curve(path, HEADER, training_checkpoints(train), idle, tmp_path, lambda: ENV) == curve
     assert idle.calls == []
 
 
@@ -70,13 +70,13 @@ def test_a_retrained_run_drops_the_old_training_s_points(tmp_path):
     train, path = tmp_path / "train", tmp_path / CURVE_FILE
     for step in (1000, 2000, 3000):
         _checkpoint(train, step)
-    measure_curve(path, HEADER, training_checkpoints(train), FakeMeasure(), tmp_path, ENV)
+    measure_curve(path, HEADER, training_checkpoints(train), FakeMeasure(), tmp_path, lambda: ENV)
     # retrained from scratch, stopped at 1000 steps so far: its 1000 differs, 2000 and 3000 are the old run's
     for step in (2000, 3000):
         (train / "checkpoints" / f"{step:06d}" / "pretrained_model" / "model.safetensors").unlink()
     _checkpoint(train, 1000, weights=b"retrained")
     again = FakeMeasure()
-    curve = measure_curve(path, HEADER, training_checkpoints(train), again, tmp_path, ENV)
+    curve = measure_curve(path, HEADER, training_checkpoints(train), again, tmp_path, lambda: ENV)
     assert again.calls == [1000] and [p["step"] for p in curve["points"]] == [1000]
 
 
