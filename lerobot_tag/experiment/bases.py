@@ -129,11 +129,9 @@ def _seeds_text(before: CellStats, after: CellStats, non_reading: set[tuple[floa
     seeds = sorted(set(before.seeds) & set(after.seeds))
     arms = [after.prob] if before.prob == after.prob else [after.prob, before.prob]
     blind = {prob: [str(s) for s in seeds if (prob, s) in non_reading] for prob in arms}
-    text = f"seeds {', '.join(map(str, seeds))}"
-    if len(arms) == 1:
-        return text + (f"; not reading its instruction: {', '.join(blind[arms[0]])}" if blind[arms[0]] else "")
-    named = [f"{', '.join(b)} (prob {prob:g})" for prob, b in blind.items() if b]
-    return text + (f"; not reading its instruction: {'; '.join(named)}" if named else "")
+    named = [", ".join(b) + (f" (prob {prob:g})" if len(arms) > 1 else "") for prob, b in blind.items() if b]
+    blind_text = f"; not reading its instruction: {'; '.join(named)}" if named else ""
+    return f"seeds {', '.join(map(str, seeds))}{blind_text}"
 
 
 def agreement(measured: dict[str, list[CellStats]],
