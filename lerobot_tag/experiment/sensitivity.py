@@ -25,11 +25,9 @@ import torch
 from .plan import MODE_STREAMS
 
 # A run grounds when naming a distractor moves its chunk by at least this fraction of the chunk's norm. The
-# tiny runs of the 10k recipe measured so far: 0.13 and below for the tag_pi0 seeds that never learnt the
-# instruction (unguided success 9-23%), 0.20 and 0.23 for tag_smolvla's seeds 1 and 2 (10-26%, at or below
-# chance), 0.27 and 0.14 for tag_pi05's seeds 1 and 2 (10-23%), 0.35 (the Telea arm's seed 3, 53-61%) to 0.78 (the exact
-# arm's seed 1, 68-85%) for the others. A ratio near the threshold is a weak reader, not a verdict: the page
-# prints the ratio.
+# threshold sits in the gap the tiny runs of the 10k recipe showed: 0.27 and below for every run whose unguided
+# success stayed near chance, 0.35 and above for those that learnt the instruction. The pages print each run's
+# ratio (and its curve over checkpoints): a ratio near the threshold is a weak reader, not a verdict.
 GROUNDING_RATIO = 0.3
 
 
