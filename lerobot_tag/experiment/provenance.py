@@ -12,6 +12,7 @@ bytes, not canonicalised): ``sha256sum`` reproduces it, and a rewritten file is 
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import platform
 import subprocess
@@ -24,6 +25,7 @@ from .plan import Cell
 UNRECORDED = "unrecorded"
 PACKAGES = ("lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag")
 _THREADS = "import torch; print(torch.get_num_threads())"
+logger = logging.getLogger(__name__)
 
 
 def sha256_file(path: Path) -> str:
@@ -97,10 +99,17 @@ def eval_threads() -> int | None:
 
 
 def environment() -> dict:
-    """The software and machine part, the same for every cell of one evaluation stage (measure it once)."""
+    """The software and machine part, the same for every cell of one evaluation stage (measure it once).
+    Warns when tracked files differ from HEAD: every number recorded with it is then marked dirty, and the
+    state is read here only, so committing later does not clear the mark."""
+    git = git_state(Path(__file__).resolve().parent)
+    if git["dirty"]:
+        logger.warning("tracked files differ from commit %s: the numbers recorded now will be marked dirty "
+                       "(not reproducible from a commit). Commit or stash the changes, then rerun.",
+                       git["commit"][:10])
     return {
         "software": software_versions(),
-        "git": git_state(Path(__file__).resolve().parent),
+        "git": git,
         "cpu": cpu_model(),
         "torch_threads": eval_threads(),
         "torch_threads_how": ("torch.get_num_threads() in a child process of the evaluating interpreter, same "
