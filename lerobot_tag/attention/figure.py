@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiment.figures import save_figure
+
 TARGET_COLOR, DISTRACTOR_COLOR = "lime", "white"
 
 
@@ -93,10 +95,7 @@ def scenes_figure(rows: list[tuple[dict, dict]], path: Path, title: str = "", un
         scene_row(ax_row, result, images, uncond_label)
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return path
 
 
@@ -128,8 +127,5 @@ def demo_figure(result: dict, images: dict, trajectories: dict[str, np.ndarray],
     axes[4].set_xlim(-0.5, wd - 0.5)
     axes[4].set_ylim(h - 0.5, -0.5)
     axes[4].legend(fontsize=6, loc="lower left", framealpha=0.7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return path

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..experiment.cells import wilson
+from ..experiment.figures import save_figure
 from ..experiment.plan import Cell
 from .cli import load_images
 from .stats import bootstrap_mean, compare_groups, paired_difference
@@ -351,10 +352,7 @@ def plot_profiles(run: Run, path: Path) -> Path:
             ax.set_ylabel("target attention share")
             ax.set_title(f"{setting} ({len(scenes)} scenes)", fontsize=9)
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
     return path
 
 

@@ -214,12 +214,13 @@ def run_sensitivity_curve(cfg: ExperimentConfig, run: TrainRun, measure, environ
     header = {"run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
               "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
               "episodes": SENSITIVITY_EPISODES, "first_episode_seed": cfg.eval_seed}
+    final = sensitivity_path(cfg, run)  # the same episodes: its checkpoint's point is not measured again
     # guidance scales are not needed for the ratio: w = 1 only, with the black uncond (no extra rendering)
     measure_curve(Path(cfg.results_dir) / run.name / CURVE_FILE, header, checkpoints,
                   lambda ckpt: measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES,
                                        seed=cfg.eval_seed, scales=(), modes=("black",),
                                        background_source=cfg.counterfactual_source),
-                  Path(cfg.output_dir), environment)
+                  Path(cfg.output_dir), environment, json.loads(final.read_text()) if final.is_file() else None)
 
 
 def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cell, env: dict) -> None:

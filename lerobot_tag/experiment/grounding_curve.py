@@ -16,6 +16,7 @@ from . import commands, provenance
 from .figures import save_figure
 
 CURVE_FILE = "sensitivity_curve.json"
+SAME_EPISODES = ("episodes", "first_episode_seed", "counterfactual_source")  # what must match to reuse a result
 
 
 def training_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
@@ -29,12 +30,16 @@ def training_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
 
 
 def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]], measure, output_dir: Path,
-                  environment: Callable[[], dict]) -> dict:
+                  environment: Callable[[], dict], known: dict | None = None) -> dict:
     """The curve in ``path`` brought up to date with ``checkpoints``: a step whose checkpoint is unchanged keeps its
     point, any other is measured with ``measure(pretrained_model) -> sensitivity result``. Each point records its
     own provenance (checkpoint, then ``environment()``: software, commit, machine; called only when a point is
     measured), since points of one curve may be measured in different sessions. The file is rewritten atomically
-    after every point, so an interrupted stage resumes where it stopped."""
+    after every point, so an interrupted stage resumes where it stopped.
+
+    ``known`` is a result measured already (the run's ``sensitivity.json``): when its ``SAME_EPISODES`` fields match
+    ``header``'s, the step whose checkpoint it names takes its numbers and software instead of measuring them
+    again (the ratio does not depend on the guidance scales that the full measurement adds)."""
     from tqdm import tqdm
 
     old = json.loads(path.read_text()) if path.is_file() else {}
@@ -50,11 +55,16 @@ def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]],
     def curve() -> dict:
         return {**header, "points": sorted(points.values(), key=lambda p: p["step"])}
 
+    same = known is not None and all(known.get(k) == header.get(k) for k in SAME_EPISODES)
+    known_sha = provenance.checkpoint_sha(known) if same else None
     for step, ckpt, source in tqdm(todo, desc=f"sensitivity over training ({header['run']})", unit="ckpt"):
-        result = measure(ckpt)
+        if known_sha is not None and source["checkpoint"]["sha256"] == known_sha:
+            result, measured = known, {**known["provenance"], **source, "from": "sensitivity.json"}
+        else:
+            result, measured = measure(ckpt), {"status": "recorded", **source, **environment()}
         points[step] = {"step": step, "chunk_norm": result["chunk_norm"],
                         "instruction_change": result["instruction_change"], "grounds": result["grounds"],
-                        "provenance": {"status": "recorded", **source, **environment()}}
+                        "provenance": measured}
         commands.write_json_atomic(path, curve())
     return curve()
 

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from lerobot_tag.experiment import provenance
 from lerobot_tag.experiment.bases import bases_section
 from lerobot_tag.experiment.grounding import grounding_section
 from lerobot_tag.experiment.grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
@@ -78,6 +79,32 @@ def test_a_retrained_run_drops_the_old_training_s_points(tmp_path):
     again = FakeMeasure()
     curve = measure_curve(path, HEADER, training_checkpoints(train), again, tmp_path, lambda: ENV)
     assert again.calls == [1000] and [p["step"] for p in curve["points"]] == [1000]
+
+
+def test_the_final_checkpoint_takes_its_sensitivity_result_instead_of_a_second_measurement(tmp_path):
+    train = tmp_path / "train"
+    for step in (1000, 2000):
+        _checkpoint(train, step)
+    header = {**HEADER, "episodes": 20, "first_episode_seed": 100000, "counterfactual_source": "render"}
+    final_sha = provenance.checkpoint(train / "checkpoints" / "002000" / "pretrained_model", tmp_path)
+    known = {"episodes": 20, "first_episode_seed": 100000, "counterfactual_source": "render", "chunk_norm": 4.0,
+             "instruction_change": 1.6, "grounds": True,
+             "provenance": {"status": "recorded", **final_sha, "git": {"commit": "earlier", "dirty": False}}}
+    fake = FakeMeasure()
+    curve = measure_curve(tmp_path / "a" / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path,
+                          lambda: ENV, known)
+    assert fake.calls == [1000]
+    last = curve["points"][-1]
+    assert (last["chunk_norm"], last["instruction_change"], last["grounds"]) == (4.0, 1.6, True)
+    assert last["provenance"]["git"]["commit"] == "earlier" and last["provenance"]["from"] == "sensitivity.json"
+    assert last["provenance"]["checkpoint"]["path"] == "train/checkpoints/002000/pretrained_model"
+    # measured on other episodes, or of another checkpoint: measured again
+    for other in ({**known, "episodes": 10}, {**known, "provenance": {"status": "recorded", "checkpoint": {
+            "sha256": "0" * 64, "path": "x"}}}):
+        fake = FakeMeasure()
+        measure_curve(tmp_path / str(id(other)) / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path,
+                      lambda: ENV, other)
+        assert fake.calls == [1000, 2000]
 
 
 def _write_curve(root, run, policy, prob, seed, values):
