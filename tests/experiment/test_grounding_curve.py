@@ -99,10 +99,11 @@ def test_the_final_checkpoint_takes_its_sensitivity_result_instead_of_a_second_m
     assert last["provenance"]["git"]["commit"] == "earlier" and last["provenance"]["from"] == "sensitivity.json"
     assert last["provenance"]["checkpoint"]["path"] == "train/checkpoints/002000/pretrained_model"
     # measured on other episodes, or of another checkpoint: measured again
-    for other in ({**known, "episodes": 10}, {**known, "provenance": {"status": "recorded", "checkpoint": {
-            "sha256": "0" * 64, "path": "x"}}}):
+    others = ({**known, "episodes": 10}, {**known, "provenance": {"status": "recorded", "checkpoint": {
+        "sha256": "0" * 64, "path": "x"}}})
+    for i, other in enumerate(others):
         fake = FakeMeasure()
-        measure_curve(tmp_path / str(id(other)) / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path,
+        measure_curve(tmp_path / f"other{i}" / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path,
                       lambda: ENV, other)
         assert fake.calls == [1000, 2000]
 
