@@ -62,7 +62,8 @@ def software_versions(extra: tuple[str, ...] = ()) -> dict[str, str | None]:
 def git_state(repo: Path, package: bool = False) -> dict:
     """HEAD of the checkout this package runs from (null outside one) and whether tracked files differ from it;
     with ``package``, also whether the package's own files (untracked ones too) do: the code that made the
-    numbers is that commit's only if not."""
+    numbers is that commit's only if not. Every caller records numbers with it, so a dirty state is warned of
+    here: the state is read once, when recording starts, and committing later does not clear the mark."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True,
                               timeout=30).stdout.strip()
@@ -74,6 +75,10 @@ def git_state(repo: Path, package: bool = False) -> dict:
             state["package_dirty"] = bool(git("status", "--porcelain", "--", package_dir))
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None, **({"package_dirty": None} if package else {})}
+    if state["dirty"] or state.get("package_dirty"):
+        logger.warning("the checkout differs from commit %s: the numbers recorded now will be marked dirty "
+                       "(not reproducible from a commit). Commit or stash the changes, then rerun.",
+                       state["commit"][:10])
     return state
 
 
@@ -99,17 +104,10 @@ def eval_threads() -> int | None:
 
 
 def environment() -> dict:
-    """The software and machine part, the same for every cell of one evaluation stage (measure it once).
-    Warns when tracked files differ from HEAD: every number recorded with it is then marked dirty, and the
-    state is read here only, so committing later does not clear the mark."""
-    git = git_state(Path(__file__).resolve().parent)
-    if git["dirty"]:
-        logger.warning("tracked files differ from commit %s: the numbers recorded now will be marked dirty "
-                       "(not reproducible from a commit). Commit or stash the changes, then rerun.",
-                       git["commit"][:10])
+    """The software and machine part, the same for every cell of one evaluation stage (measure it once)."""
     return {
         "software": software_versions(),
-        "git": git,
+        "git": git_state(Path(__file__).resolve().parent),
         "cpu": cpu_model(),
         "torch_threads": eval_threads(),
         "torch_threads_how": ("torch.get_num_threads() in a child process of the evaluating interpreter, same "

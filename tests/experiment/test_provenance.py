@@ -55,31 +55,24 @@ def test_git_outside_a_checkout_is_null(tmp_path):
     assert provenance.git_state(tmp_path) == {"commit": None, "dirty": None}
 
 
-def test_a_changed_tracked_file_marks_the_checkout_dirty(tmp_path):
+def test_a_changed_tracked_file_marks_the_checkout_dirty_and_warns_once_with_the_fix(tmp_path, caplog):
     def git(*args):
-        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+        return subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True, text=True)
     git("init", "-q")
     (tmp_path / "a.txt").write_text("a\n")
     git("add", "a.txt")
     git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "a")
+    head = git("rev-parse", "HEAD").stdout.strip()
+
+    def warnings():
+        return [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
     (tmp_path / "untracked.txt").write_text("u\n")  # untracked files do not count
-    assert provenance.git_state(tmp_path)["dirty"] is False
-    (tmp_path / "a.txt").write_text("b\n")
-    assert provenance.git_state(tmp_path)["dirty"] is True
-
-
-@pytest.mark.parametrize("dirty", [True, False])
-def test_a_stage_started_on_a_dirty_tree_warns_once_with_the_fix(monkeypatch, caplog, dirty):
-    monkeypatch.setattr(provenance, "git_state", lambda repo: {"commit": "1234567890abcdef", "dirty": dirty})
-    monkeypatch.setattr(provenance, "eval_threads", lambda: 1)  # not what this test is about; spawns torch
     with caplog.at_level("WARNING", logger=provenance.__name__):
-        env = provenance.environment()
-    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
-    assert env["git"]["dirty"] is dirty
-    if dirty:
-        assert len(warnings) == 1 and "1234567890" in warnings[0] and "Commit or stash" in warnings[0]
-    else:
-        assert warnings == []
+        assert provenance.git_state(tmp_path)["dirty"] is False
+        assert warnings() == []
+        (tmp_path / "a.txt").write_text("b\n")
+        assert provenance.git_state(tmp_path)["dirty"] is True
+    assert len(warnings()) == 1 and head[:10] in warnings()[0] and "Commit or stash" in warnings()[0]
 
 
 def test_report_refuses_one_runs_cells_from_two_checkpoints(tmp_path):
