@@ -4,16 +4,18 @@
 (``class TAGPI0Config(TAGConfigMixin, PI0Config)``), so every field is a draccus field of the
 policy (``--policy.guidance_scale=1.5``) and the base config's own fields and checks stay as they
 are. A policy supplies its model sizes (``tag_model_sizes``) and applies a small size's defaults
-in its own ``__post_init__``.
+in its own ``__post_init__``: the fields a size sets default to None there (the size's value), so that an
+explicit value, even the base policy's default, is always kept (:func:`fill_size_defaults`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from lerobot.configs import PolicyFeature
 
@@ -43,6 +45,22 @@ def check_uncond_mode(value: str) -> UncondMode:
     if value not in modes:
         raise ValueError(f"Unknown uncond_mode {value!r}; choose one of {modes}.")
     return UncondMode(value)
+
+
+def fill_size_defaults(config, values: Mapping[str, Any]) -> None:
+    """Set each field of ``values`` that is still None (not chosen) to the model size's value.
+
+    None, not the base policy's default, marks "not chosen": a small size cannot tell an explicit
+    ``--policy.image_resolution=[224,224]`` from pi0's default 224, and would silently replace it.
+    """
+    for name, value in values.items():
+        if getattr(config, name) is None:
+            setattr(config, name, value)
+
+
+def base_defaults(base_config: type, names: tuple[str, ...]) -> dict[str, Any]:
+    """The base policy config's defaults of ``names`` (the full size's values)."""
+    return {f.name: f.default for f in dataclasses.fields(base_config) if f.name in names}
 
 
 @dataclass

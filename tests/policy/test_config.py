@@ -3,6 +3,7 @@
 import draccus
 import pytest
 
+from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
@@ -55,6 +56,20 @@ def test_tiny_sizes_choose_their_own_resolution_and_prompt_length():
     # pi05's prompt also carries "State: <one bin per dim>;\nAction:"
     assert make_config(PI05).image_resolution == (64, 64) and make_config(PI05).tokenizer_max_length == 32
     assert make_config(PI05, tokenizer_max_length=48).tokenizer_max_length == 48  # an explicit choice stays
+
+
+@pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=lambda k: k.type)
+def test_a_small_size_keeps_an_explicit_base_default_from_the_cli_and_on_reload(kit, tmp_path):
+    """A tiny model at pi0's own 224 px and 48 tokens: the size fills in only fields left unset."""
+    cfg = draccus.parse(kit.config_cls, args=[
+        "--model_size=tiny", "--image_resolution=[224,224]", "--tokenizer_max_length=48", "--device=cpu"])
+    assert (tuple(cfg.image_resolution), cfg.tokenizer_max_length) == ((224, 224), 48)
+    cfg._save_pretrained(tmp_path)
+    reloaded = PreTrainedConfig.from_pretrained(tmp_path)
+    assert (type(reloaded), tuple(reloaded.image_resolution), reloaded.tokenizer_max_length) == (
+        kit.config_cls, (224, 224), 48)
+    assert kit.config_cls(device="cpu").image_resolution == (224, 224)  # the full size: the base's defaults
+    assert kit.config_cls(device="cpu").tokenizer_max_length == kit.base_config_cls.tokenizer_max_length
 
 
 @pytest.mark.parametrize("config_cls", [TAGPI0Config, TAGPI05Config, TAGSmolVLAConfig],

@@ -181,6 +181,13 @@ def test_tiny_defaults_train_from_scratch_and_explicit_values_are_kept():
     assert chosen.resolved_tokenizer_name == "my/tokenizer"
 
 
+def test_tiny_keeps_an_explicit_smolvla_default_even_where_its_own_differs():
+    """Freezing a tiny model's vision encoder, or SmolVLA's 48 tokens, must be choosable."""
+    chosen = make_config(freeze_vision_encoder=True, train_expert_only=True, tokenizer_max_length=48)
+    assert (chosen.freeze_vision_encoder, chosen.train_expert_only, chosen.tokenizer_max_length) == (True, True, 48)
+    assert chosen.num_vlm_layers == 4  # left unset: the tiny VLM's depth
+
+
 def test_bad_config_values_raise_clear_errors():
     with pytest.raises(ValueError, match="LeRobot SmolVLA bug.*num_expert_layers=-1"):
         make_config(num_expert_layers=2)  # 4 VLM layers

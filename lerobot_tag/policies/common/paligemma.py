@@ -19,7 +19,6 @@ import torch
 from torch import Tensor, nn
 
 from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
-from lerobot.policies.pi0.configuration_pi0 import DEFAULT_IMAGE_SIZE
 from lerobot.policies.pi0.modeling_pi0 import (
     CONFIG_MAPPING,
     GemmaConfig,
@@ -27,14 +26,17 @@ from lerobot.policies.pi0.modeling_pi0 import (
     PiGemmaForCausalLM,
 )
 
+from ...guidance.config import base_defaults, fill_size_defaults
 from ...guidance.sampler import first_rows
 from .tokenizer import load_tokenizer
 
 PALIGEMMA_TOKENIZER = "google/paligemma-3b-pt-224"
-# pi0's and pi05's default image resolution (both configs use 224).
-PALIGEMMA_IMAGE_SIZE = DEFAULT_IMAGE_SIZE
 # LeRobot's joint attention reshapes to ``1 * 8 * head_dim`` (compute_layer_complete).
 PI0_JOINT_ATTENTION_HEADS = 8
+
+
+# The base fields a pi0 / pi05 model size sets (see :class:`PaliGemmaSizes`).
+PALIGEMMA_SIZED_FIELDS = ("image_resolution", "tokenizer_max_length")
 
 
 @dataclass(frozen=True)
@@ -85,16 +87,17 @@ MODEL_SIZES: dict[str, ModelSize] = {
 
 
 
-def apply_paligemma_size(config, default_tokenizer_max_length: int, tokenizer_max_length: int | None = None) -> None:
-    """A small size sets its own resolution and prompt length (``tokenizer_max_length``, default the
-    size's) unless they were chosen explicitly."""
+def apply_paligemma_size(config, tiny_tokenizer_max_length: int | None = None) -> None:
+    """Fill the resolution and prompt length left unset with the size's values (``tokenizer_max_length``:
+    ``tiny_tokenizer_max_length`` if given, else the size's), the base policy's defaults for the full size."""
     size = config.size
     if size is None:
+        fill_size_defaults(config, base_defaults(config.tag_base_config, PALIGEMMA_SIZED_FIELDS))
         return
-    if tuple(config.image_resolution) == (PALIGEMMA_IMAGE_SIZE, PALIGEMMA_IMAGE_SIZE):
-        config.image_resolution = size.image_resolution
-    if config.tokenizer_max_length == default_tokenizer_max_length:
-        config.tokenizer_max_length = tokenizer_max_length or size.tokenizer_max_length
+    fill_size_defaults(config, {
+        "image_resolution": size.image_resolution,
+        "tokenizer_max_length": tiny_tokenizer_max_length or size.tokenizer_max_length,
+    })
     if config.image_resolution[0] % size.vision.patch_size:
         raise ValueError(
             f"image_resolution {config.image_resolution} is not a multiple of the patch size "
@@ -235,8 +238,14 @@ def fix_openpi_state_dict(policy, state_dict: dict[str, Tensor]) -> dict[str, Te
     return {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}
 
 
+@dataclass
 class PaliGemmaSizes:
-    """The small-size properties of the pi0 and pi05 TAG configs (mixed in before ``TAGConfigMixin``)."""
+    """The small-size fields and properties of the pi0 and pi05 TAG configs (mixed in before ``TAGConfigMixin``)."""
+
+    # None: the model size's value (the full size: pi0's / pi05's 224 px and 48 / 200 tokens). An explicit
+    # value is kept, whatever the size.
+    image_resolution: tuple[int, int] | None = None
+    tokenizer_max_length: int | None = None
 
     # The built-in word tokenizer of the small sizes.
     tag_tiny_tokenizer: ClassVar[str]

@@ -18,8 +18,6 @@ from ...guidance.config import TAGConfigMixin, UncondMode
 from ..common.paligemma import MODEL_SIZES, PALIGEMMA_TOKENIZER, PaliGemmaSizes, apply_paligemma_size
 from ..common.tokenizer import TINY_TOKENIZER_NAME
 
-PI0_DEFAULT_TOKENIZER_MAX_LENGTH = 48
-
 __all__ = ["TAGPI0Config", "UncondMode", "PALIGEMMA_TOKENIZER"]
 
 
@@ -33,7 +31,7 @@ class TAGPI0Config(PaliGemmaSizes, TAGConfigMixin, PI0Config):
 
     def __post_init__(self):
         super().__post_init__()
-        apply_paligemma_size(self, PI0_DEFAULT_TOKENIZER_MAX_LENGTH)
+        apply_paligemma_size(self)
 
     @classmethod
     def from_pi0_config(cls, config: PI0Config, **overrides) -> TAGPI0Config:

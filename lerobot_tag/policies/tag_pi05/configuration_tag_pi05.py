@@ -18,7 +18,6 @@ from ...guidance.config import TAGConfigMixin
 from ..common.paligemma import MODEL_SIZES, PaliGemmaSizes, apply_paligemma_size
 from ..common.tokenizer import TINY_PI05_TOKENIZER_NAME
 
-PI05_DEFAULT_TOKENIZER_MAX_LENGTH = 200
 # "task : <instruction> , state : <one bin per state dim> ; action :" for short instructions.
 TINY_PI05_TOKENIZER_MAX_LENGTH = 32
 
@@ -33,4 +32,4 @@ class TAGPI05Config(PaliGemmaSizes, TAGConfigMixin, PI05Config):
 
     def __post_init__(self):
         super().__post_init__()
-        apply_paligemma_size(self, PI05_DEFAULT_TOKENIZER_MAX_LENGTH, TINY_PI05_TOKENIZER_MAX_LENGTH)
+        apply_paligemma_size(self, TINY_PI05_TOKENIZER_MAX_LENGTH)

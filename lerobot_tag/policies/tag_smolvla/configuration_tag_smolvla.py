@@ -9,23 +9,21 @@ scratch, so unlike SmolVLA's fine-tuning defaults it trains the vision encoder a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar
 
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
 
-from ...guidance.config import TAGConfigMixin, UncondMode
+from ...guidance.config import TAGConfigMixin, UncondMode, base_defaults, fill_size_defaults
 from .smolvlm_config import MODEL_SIZES, TINY_SMOLVLA_TOKENIZER_NAME, TINY_SMOLVLM_NAME, SmolVLMSize
 
 __all__ = ["TAGSmolVLAConfig", "UncondMode", "SMOLVLM_HUB_NAME"]
 
-# SmolVLAConfig's defaults that a small size replaces (only where the field still has them).
 SMOLVLM_HUB_NAME = SmolVLAConfig.vlm_model_name
-_SIZED_FIELDS = (
-    "resize_imgs_with_padding", "tokenizer_max_length", "num_vlm_layers", "freeze_vision_encoder", "train_expert_only"
-)
-_BASE_DEFAULTS = {f.name: f.default for f in fields(SmolVLAConfig) if f.name in _SIZED_FIELDS}
+# The SmolVLA fields a model size sets: None in TAGSmolVLAConfig means "this size's value".
+_SIZED_FIELDS = ("tokenizer_max_length", "num_vlm_layers", "freeze_vision_encoder", "train_expert_only")
+_BASE_DEFAULTS = base_defaults(SmolVLAConfig, _SIZED_FIELDS + ("resize_imgs_with_padding",))
 
 
 def expert_layer_routing_is_consistent(num_vlm_layers: int, num_expert_layers: int, every_n: int) -> bool:
@@ -52,6 +50,15 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
     tag_base_type: ClassVar[str] = "smolvla"
     tag_steps_field: ClassVar[str] = "num_steps"
 
+    # None: the model size's value (the full size: SmolVLA's 48 tokens, 16 VLM layers and its fine-tuning
+    # freezes; tiny: its own prompt length and depth, nothing frozen, since it trains from scratch). An
+    # explicit value is kept, whatever the size. (resize_imgs_with_padding keeps SmolVLA's default and
+    # None = no resizing; a small size replaces only that default (512, 512).)
+    tokenizer_max_length: int | None = None
+    num_vlm_layers: int | None = None
+    freeze_vision_encoder: bool | None = None
+    train_expert_only: bool | None = None
+
     def __post_init__(self):
         super().__post_init__()
         self._apply_size()
@@ -69,9 +76,10 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
         return self.vlm_model_name if self.size is None else TINY_SMOLVLA_TOKENIZER_NAME
 
     def _apply_size(self) -> None:
-        """A small size sets its own defaults unless a field was given another value than SmolVLA's."""
+        """Fill the sized fields left unset with the size's values (SmolVLA's defaults for the full size)."""
         size = self.size
         if size is None:
+            fill_size_defaults(self, {name: _BASE_DEFAULTS[name] for name in _SIZED_FIELDS})
             return
         if self.vlm_model_name in (SMOLVLM_HUB_NAME, TINY_SMOLVLM_NAME):
             self.vlm_model_name = TINY_SMOLVLM_NAME
@@ -90,15 +98,12 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
             "resize_imgs_with_padding"
         ]:
             self.resize_imgs_with_padding = (size.image_size, size.image_size)
-        if self.tokenizer_max_length == _BASE_DEFAULTS["tokenizer_max_length"]:
-            self.tokenizer_max_length = size.tokenizer_max_length
-        if self.num_vlm_layers == _BASE_DEFAULTS["num_vlm_layers"]:
-            self.num_vlm_layers = size.num_vlm_layers
-        # Trained from scratch: SmolVLA's fine-tuning defaults would freeze a randomly initialised VLM.
-        if self.freeze_vision_encoder == _BASE_DEFAULTS["freeze_vision_encoder"]:
-            self.freeze_vision_encoder = False
-        if self.train_expert_only == _BASE_DEFAULTS["train_expert_only"]:
-            self.train_expert_only = False
+        fill_size_defaults(self, {
+            "tokenizer_max_length": size.tokenizer_max_length,
+            "num_vlm_layers": size.num_vlm_layers,
+            "freeze_vision_encoder": False,  # trained from scratch: nothing frozen
+            "train_expert_only": False,
+        })
         size.check_image_size(self.resize_imgs_with_padding, self.model_size)
 
     def _check_expert_layers(self) -> None:
