@@ -131,7 +131,7 @@ def _seeds_text(before: CellStats, after: CellStats, non_reading: set[tuple[floa
     blind = {prob: [str(s) for s in seeds if (prob, s) in non_reading] for prob in arms}
     named = [", ".join(b) + (f" (prob {prob:g})" if len(arms) > 1 else "") for prob, b in blind.items() if b]
     blind_text = f"; not reading its instruction: {'; '.join(named)}" if named else ""
-    return f"seeds {', '.join(map(str, seeds))}{blind_text}"
+    return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}{blind_text}"
 
 
 def agreement(measured: dict[str, list[CellStats]],

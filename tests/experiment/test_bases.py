@@ -98,15 +98,15 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
     # these cells' failures reach no object at all: 20 of 30 scenes at w = 1, none of them a wrong object
     assert "| `d6` | tag_pi0 | 1 | 33 (33) | 60 (w = 1.25, background) | 0 | 67 (67) | +8 / -0" in text
     assert ("- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6, near): "
-            "tag_pi0 (seeds 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seeds 1; not reading its "
+            "tag_pi0 (seed 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seed 1; not reading its "
             "instruction: 1) +0 / -0 (p 1): no clear change. The bases differ. The paper's claim (more successes) "
             "holds on tag_pi0 only.") in text
     # no scene reaches a wrong object in these cells: the bases agree, and neither shows the paper's claim
-    assert ("tag_smolvla (seeds 1; not reading its instruction: 1) +0 / -0 (p 1): no clear change. The bases "
+    assert ("tag_smolvla (seed 1; not reading its instruction: 1) +0 / -0 (p 1): no clear change. The bases "
             "agree: no clear change. The paper's claim (fewer wrong-object executions) holds on no base here.") in text
     # the swap alone: tag_pi0 gains 5 + 5 scenes (p 0.002), tag_smolvla loses 10 + 10
     assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6, near): tag_pi0 "
-            "(seeds 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seeds 1; not reading its instruction: 1 "
+            "(seed 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seed 1; not reading its instruction: 1 "
             "(prob 0.1)) +0 / -20 (p 1.9e-06): fewer successes. The bases differ. The paper does not measure this "
             "alone.") in text
     assert "background against erase" not in text  # no erase cell: the question is left out, not answered
@@ -124,8 +124,8 @@ def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
             _cell(root, policy, 0.1, 1, setting, 1.0, None, _arange(30, 10))
             _cell(root, policy, 0.1, 1, setting, 1.25, "background", _arange(30, 12 if setting == "d6" else 20))
     text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
-    assert ("(scenes gained / lost over near): tag_pi0 (seeds 1) +10 / -0 (p 0.002): more successes; tag_pi05 "
-            "(seeds 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes. The paper's claim "
+    assert ("(scenes gained / lost over near): tag_pi0 (seed 1) +10 / -0 (p 0.002): more successes; tag_pi05 "
+            "(seed 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes. The paper's claim "
             "(more successes) holds on every base here.") in text
     assert "- tag_pi05: not measured: tag_pi05_prob0.1_seed1" in text  # it has cells but no sensitivity record
 
@@ -146,5 +146,5 @@ def test_swap_question_names_shared_seeds_and_non_readers_of_both_arms(tmp_path)
     text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
     assert ("- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6): tag_pi0 "
             "(seeds 1, 2; not reading its instruction: 2 (prob 0)) +10 / -0 (p 0.002): more successes; tag_pi05 "
-            "(seeds 1; not reading its instruction: 1 (prob 0.1); 1 (prob 0)) +5 / -0 (p 0.062): no clear change."
+            "(seed 1; not reading its instruction: 1 (prob 0.1); 1 (prob 0)) +5 / -0 (p 0.062): no clear change."
             ) in text
