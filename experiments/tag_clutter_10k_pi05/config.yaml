@@ -4,7 +4,8 @@
 # (its "Does TAG's effect depend on the base?" section); this base's own page is docs/results_pi05.md.
 #   lerobot-tag-experiment --config_path=experiments/tag_clutter_10k_pi05/config.yaml
 # output_dir is tag_pi0's: the recording is the same (same record_seed), and this base's runs are named
-# tag_pi05_prob*_seed*, so nothing collides. One run trains in about 2 h on 2 CPU cores: train one per session
+# tag_pi05_prob*_seed*, so nothing collides. One run trains in about 2 h on 2 CPU cores, and two side by side
+# (one torch thread each) took about the same on one machine: train one or two per session
 # (--seeds='[1]' --counterfactual_probs='[0.1]'); each is kept under checkpoints_dir as it finishes.
 output_dir: outputs/experiment10k
 results_dir: experiments/tag_clutter_10k_pi05/results
