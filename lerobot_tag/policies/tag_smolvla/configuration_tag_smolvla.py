@@ -23,7 +23,9 @@ __all__ = ["TAGSmolVLAConfig", "UncondMode", "SMOLVLM_HUB_NAME"]
 SMOLVLM_HUB_NAME = SmolVLAConfig.vlm_model_name
 # The SmolVLA fields a model size sets: None in TAGSmolVLAConfig means "this size's value".
 _SIZED_FIELDS = ("tokenizer_max_length", "num_vlm_layers", "freeze_vision_encoder", "train_expert_only")
-_BASE_DEFAULTS = base_defaults(SmolVLAConfig, _SIZED_FIELDS + ("resize_imgs_with_padding",))
+_BASE_DEFAULTS = base_defaults(SmolVLAConfig, _SIZED_FIELDS)
+# The one sized field on the old rule: a small size replaces only this default (None means "no resizing").
+_BASE_RESIZE = SmolVLAConfig.resize_imgs_with_padding
 
 
 def expert_layer_routing_is_consistent(num_vlm_layers: int, num_expert_layers: int, every_n: int) -> bool:
@@ -79,7 +81,7 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
         """Fill the sized fields left unset with the size's values (SmolVLA's defaults for the full size)."""
         size = self.size
         if size is None:
-            fill_size_defaults(self, {name: _BASE_DEFAULTS[name] for name in _SIZED_FIELDS})
+            fill_size_defaults(self, _BASE_DEFAULTS)
             return
         if self.vlm_model_name in (SMOLVLM_HUB_NAME, TINY_SMOLVLM_NAME):
             self.vlm_model_name = TINY_SMOLVLM_NAME
@@ -94,9 +96,7 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
                 f"load_vlm_weights=True loads pretrained {self.vlm_model_name} weights, but model_size="
                 f"{self.model_size} is trained from scratch; use --policy.model_size=full to fine-tune SmolVLM."
             )
-        if self.resize_imgs_with_padding is not None and tuple(self.resize_imgs_with_padding) == _BASE_DEFAULTS[
-            "resize_imgs_with_padding"
-        ]:
+        if self.resize_imgs_with_padding is not None and tuple(self.resize_imgs_with_padding) == _BASE_RESIZE:
             self.resize_imgs_with_padding = (size.image_size, size.image_size)
         fill_size_defaults(self, {
             "tokenizer_max_length": size.tokenizer_max_length,
