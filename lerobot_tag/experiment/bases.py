@@ -110,36 +110,68 @@ QUESTIONS = (
 )
 
 
-def _pair_over(stats: list[CellStats], q: Question, settings: list[str]) -> Paired:
-    """``q`` scene by scene, summed over ``settings`` (each of which has both cells)."""
-    each = [paired(_find(stats, s, *q.before), _find(stats, s, *q.after), q.key) for s in settings]
+def _pair_over(stats: list[CellStats], q: Question, settings: list[str], seeds: set[int]) -> Paired:
+    """``q`` scene by scene on the training ``seeds``, summed over ``settings`` (each of which has both cells)."""
+    each = [paired(_find(stats, s, *q.before), _find(stats, s, *q.after), q.key, seeds) for s in settings]
     return sum(each[1:], each[0])
 
 
-def non_readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, int]]]:
+def _runs(records: dict[str, list[dict]], reads: bool) -> dict[str, set[tuple[float, int]]]:
     """Per base, the (prob, training seed) of each run whose sensitivity record (base -> its records) says it
-    does not read its instruction; runs without a record are not in it."""
-    return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in rs if not r["grounds"]}
+    reads its instruction (``reads``) or does not; runs without a record are in neither."""
+    return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in rs if r["grounds"] == reads}
             for b, rs in records.items()}
 
 
-def _seeds_text(before: CellStats, after: CellStats, non_reading: set[tuple[float, int]]) -> str:
-    """The training seeds that the two cells share (those the paired test counts), then those among them whose run
-    does not read its instruction, each arm's named by its prob when the two cells come from different arms."""
-    seeds = sorted(set(before.seeds) & set(after.seeds))
-    arms = [after.prob] if before.prob == after.prob else [after.prob, before.prob]
+def non_readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, int]]]:
+    return _runs(records, reads=False)
+
+
+def readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, int]]]:
+    return _runs(records, reads=True)
+
+
+def _seeds_text(seeds: list[int], q: Question, non_reading: set[tuple[float, int]]) -> str:
+    """The training seeds that the paired test counts, then those among them whose run does not read its
+    instruction, each arm's named by its prob when the question compares two arms."""
+    arms = [q.after[0]] if q.before[0] == q.after[0] else [q.after[0], q.before[0]]
     blind = {prob: [str(s) for s in seeds if (prob, s) in non_reading] for prob in arms}
     named = [", ".join(b) + (f" (prob {prob:g})" if len(arms) > 1 else "") for prob, b in blind.items() if b]
     blind_text = f"; not reading its instruction: {'; '.join(named)}" if named else ""
     return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}{blind_text}"
 
 
+def _with_paper(q: Question, verdicts: dict[str, str], alone: str) -> str:
+    """Whether the bases' verdicts agree with each other (``alone`` when one base answers), and on which the
+    paper's claim holds."""
+    if len(verdicts) < 2:
+        together = alone
+    elif len(set(verdicts.values())) == 1:
+        together = f"The bases agree: {next(iter(verdicts.values()))}."
+    else:
+        together = "The bases differ."
+    holds = [b for b, v in verdicts.items() if v == q.paper]
+    if q.paper is None:
+        return f"{together} The paper does not measure this alone."
+    if not holds:
+        return f"{together} The paper's claim ({q.paper}) holds on no base here."
+    if len(holds) < len(verdicts):
+        where = " and ".join(holds) + " only"
+    else:
+        where = "every base here" if len(holds) > 1 else holds[0]
+    return f"{together} The paper's claim ({q.paper}) holds on {where}."
+
+
 def agreement(measured: dict[str, list[CellStats]],
-              non_reading: dict[str, set[tuple[float, int]]] | None = None) -> list[str]:
+              non_reading: dict[str, set[tuple[float, int]]] | None = None,
+              reading: dict[str, set[tuple[float, int]]] | None = None) -> list[str]:
     """Markdown bullets: each question's scene-paired answer per base, pooled over the settings that every base
     with both cells has, then whether the bases agree with each other and with the paper. Each base's seeds are
     named, and among them those that ``non_reading`` (see :func:`non_readers`) says do not read the instruction,
-    so that an answer pooled from seeds at chance is not taken for the base's."""
+    so that an answer pooled from seeds at chance is not taken for the base's. With ``reading`` (see
+    :func:`readers`), only the seeds whose runs read (both arms' runs, where a question compares two) are
+    paired, so that a difference between bases can be told from a difference in which of their runs learnt to
+    read; a base without such a seed is named as such."""
     non_reading = non_reading or {}
     lines = []
     for q in QUESTIONS:
@@ -149,36 +181,34 @@ def agreement(measured: dict[str, list[CellStats]],
         if not have:
             continue
         common = [s for s in SETTINGS if all(s in v for v in have.values())]
-        answers = {b: _pair_over(measured[b], q, common) for b in have} if common else {}
-        if not answers:
+        if not common:
             each = "; ".join(f"{b}: {', '.join(s)}" for b, s in have.items())
             lines.append(f"- **{q.label}**: no setting has these cells on every base ({each}).")
             continue
-        verdicts = {b: q.verdict(d) for b, d in answers.items()}
-        seeds = {b: _seeds_text(_find(measured[b], common[0], *q.before), _find(measured[b], common[0], *q.after),
-                               non_reading.get(b, set())) for b in answers}
-        each = "; ".join(f"{b} ({seeds[b]}) +{d.gained} / -{d.lost} (p {d.p_value:.2g}): {verdicts[b]}"
-                         for b, d in answers.items())
-        unevaluated = sorted(set(measured) - set(answers))
-        if len(answers) < 2:
-            together = "Only one base has these cells."
-        elif len(set(verdicts.values())) == 1:
-            together = f"The bases agree: {next(iter(verdicts.values()))}."
-        else:
-            together = "The bases differ."
-        holds = [b for b, v in verdicts.items() if v == q.paper]
-        if q.paper is None:
-            with_paper = "The paper does not measure this alone."
-        elif not holds:
-            with_paper = f"The paper's claim ({q.paper}) holds on no base here."
-        else:
-            if len(holds) < len(answers):
-                where = " and ".join(holds) + " only"
+        seeds, unread = {}, []  # unread: bases without a seed to pair
+        for b in have:
+            shared = sorted(set(_find(measured[b], common[0], *q.before).seeds)
+                            & set(_find(measured[b], common[0], *q.after).seeds))
+            if reading is not None:
+                shared = [s for s in shared if {(q.before[0], s), (q.after[0], s)} <= reading.get(b, set())]
+            if shared:
+                seeds[b] = shared
             else:
-                where = "every base here" if len(holds) > 1 else holds[0]
-            with_paper = f"The paper's claim ({q.paper}) holds on {where}."
-        lines.append(f"- **{q.label}** (scenes gained / lost over {', '.join(common)}): {each}. {together} "
-                     f"{with_paper}" + (f" Not evaluated: {', '.join(unevaluated)}." if unevaluated else ""))
+                unread.append(b)
+        answers = {b: _pair_over(measured[b], q, common, set(s)) for b, s in seeds.items()}
+        verdicts = {b: q.verdict(d) for b, d in answers.items()}
+        each = "; ".join(f"{b} ({_seeds_text(seeds[b], q, non_reading.get(b, set()))}) +{d.gained} / -{d.lost} "
+                         f"(p {d.p_value:.2g}): {verdicts[b]}" for b, d in answers.items())
+        unevaluated = sorted(set(measured) - set(have))
+        if reading is None:
+            alone, unpaired = "Only one base has these cells.", "No seed has both cells"
+        else:
+            alone, unpaired = "Only one base has a reading seed here.", "Without a seed whose runs are measured to read"
+        said = [f"{each}. {_with_paper(q, verdicts, alone)}"] if answers else []
+        said += [f"{unpaired}: {', '.join(unread)}."] * bool(unread)
+        said += [f"Not evaluated: {', '.join(unevaluated)}."] * bool(unevaluated)
+        over = f" (scenes gained / lost over {', '.join(common)})" if answers else ""
+        lines.append(f"- **{q.label}**{over}: {' '.join(said)}")
     return lines
 
 
@@ -263,6 +293,10 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
         lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
     lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
               "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_readers(records)), "",
+              "The same questions over only the training seeds whose runs read their instruction (sensitivity "
+              "ratio 0.3 or more; both arms' runs where a question compares two), so that a difference between "
+              "the bases can be told from a difference in which of their runs learnt to read:", "",
+              *agreement(measured, reading=readers(records)), "",
               "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
               *grounding_lines(records, cells), ""]
     lines += training_lines(bases, records, image, image_link)

@@ -195,9 +195,10 @@ class Paired:
         return Paired(self.gained + other.gained, self.lost + other.lost, self.pairs + other.pairs)
 
 
-def paired(before: CellStats, after: CellStats, key: str) -> Paired:
-    """Compare two cells on the scenes both ran (same training seed, episode seed and instruction)."""
-    common = before.outcomes.keys() & after.outcomes.keys()
+def paired(before: CellStats, after: CellStats, key: str, seeds: set[int] | None = None) -> Paired:
+    """Compare two cells on the scenes both ran (same training seed, episode seed and instruction), only those
+    of the training ``seeds`` when given."""
+    common = {k for k in before.outcomes.keys() & after.outcomes.keys() if seeds is None or k[0] in seeds}
     gained = sum(after.outcomes[k][key] and not before.outcomes[k][key] for k in common)
     lost = sum(before.outcomes[k][key] and not after.outcomes[k][key] for k in common)
     return Paired(gained, lost, len(common))

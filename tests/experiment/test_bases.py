@@ -148,3 +148,25 @@ def test_swap_question_names_shared_seeds_and_non_readers_of_both_arms(tmp_path)
             "(seeds 1, 2; not reading its instruction: 2 (prob 0)) +10 / -0 (p 0.002): more successes; tag_pi05 "
             "(seed 1; not reading its instruction: 1 (prob 0.1); 1 (prob 0)) +5 / -0 (p 0.062): no clear change."
             ) in text
+
+
+def test_readers_only_pairs_the_seeds_whose_runs_read(tmp_path):
+    # tag_pi0: w = 1.25 gains 5 scenes on seed 1 (which reads) and 3 on seed 2 (which does not); tag_pi05 gains 4
+    # on its one seed, which has no sensitivity record. Over every seed tag_pi0 gains 8; over readers only, 5,
+    # and tag_pi05 is named as having no seed measured to read, not counted as one that does.
+    pi0, pi05 = tmp_path / "pi0", tmp_path / "pi05"
+    for root, policy, gains in ((pi0, "tag_pi0", {1: 5, 2: 3}), (pi05, "tag_pi05", {1: 4})):
+        for seed, gain in gains.items():
+            _cell(root, policy, 0.1, seed, "d6", 1.0, None, _arange(20, 5))
+            _cell(root, policy, 0.1, seed, "d6", 1.25, "background", _arange(20, 5 + gain))
+    _sensitivity(pi0, "prob0.1_seed1", "tag_pi0", 0.1, 1, 0.78)
+    _sensitivity(pi0, "prob0.1_seed2", "tag_pi0", 0.1, 2, 0.1)
+    text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
+    every, readers = text.split("The same questions over only the training seeds whose runs read")
+    assert ("tag_pi0 (seeds 1, 2; not reading its instruction: 2) +8 / -0 (p 0.0078): more successes; tag_pi05 "
+            "(seed 1) +4 / -0 (p 0.12): no clear change. The bases differ.") in every
+    assert ("- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6): tag_pi0 (seed 1) "
+            "+5 / -0 (p 0.062): no clear change. Only one base has a reading seed here. The paper's claim (more "
+            "successes) holds on no base here. Without a seed whose runs are measured to read: tag_pi05.") in readers
+    # the wrong-object question has the same cells, and nothing else is asked of these cells
+    assert readers.count("- **") == 2
