@@ -116,19 +116,11 @@ def _pair_over(stats: list[CellStats], q: Question, settings: list[str], seeds: 
     return sum(each[1:], each[0])
 
 
-def _runs(records: dict[str, list[dict]], reads: bool) -> dict[str, set[tuple[float, int]]]:
+def reading_runs(records: dict[str, list[dict]], reads: bool = True) -> dict[str, set[tuple[float, int]]]:
     """Per base, the (prob, training seed) of each run whose sensitivity record (base -> its records) says it
     reads its instruction (``reads``) or does not; runs without a record are in neither."""
     return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in rs if r["grounds"] == reads}
             for b, rs in records.items()}
-
-
-def non_readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, int]]]:
-    return _runs(records, reads=False)
-
-
-def readers(records: dict[str, list[dict]]) -> dict[str, set[tuple[float, int]]]:
-    return _runs(records, reads=True)
 
 
 def _seeds_text(seeds: list[int], q: Question, non_reading: set[tuple[float, int]]) -> str:
@@ -167,11 +159,11 @@ def agreement(measured: dict[str, list[CellStats]],
               reading: dict[str, set[tuple[float, int]]] | None = None) -> list[str]:
     """Markdown bullets: each question's scene-paired answer per base, pooled over the settings that every base
     with both cells has, then whether the bases agree with each other and with the paper. Each base's seeds are
-    named, and among them those that ``non_reading`` (see :func:`non_readers`) says do not read the instruction,
-    so that an answer pooled from seeds at chance is not taken for the base's. With ``reading`` (see
-    :func:`readers`), only the seeds whose runs read (both arms' runs, where a question compares two) are
-    paired, so that a difference between bases can be told from a difference in which of their runs learnt to
-    read; a base without such a seed is named as such."""
+    named, and among them those that ``non_reading`` (see :func:`reading_runs`) says do not read the instruction,
+    so that an answer pooled from seeds at chance is not taken for the base's. With ``reading`` (the same, of the
+    runs that read), only the seeds whose runs read (both arms' runs, where a question compares two) are paired,
+    so that a difference between bases can be told from a difference in which of their runs learnt to read; a
+    base without such a seed is named as such."""
     non_reading = non_reading or {}
     lines = []
     for q in QUESTIONS:
@@ -291,12 +283,13 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     rows = {b: base_rows(b, s) for b, s in measured.items()}
     for setting in SETTINGS:
         lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
+    non_reading = reading_runs(records, reads=False)
     lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
-              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_readers(records)), "",
+              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_reading), "",
               "The same questions over only the training seeds whose runs read their instruction (sensitivity "
               "ratio 0.3 or more; both arms' runs where a question compares two), so that a difference between "
               "the bases can be told from a difference in which of their runs learnt to read:", "",
-              *agreement(measured, reading=readers(records)), "",
+              *agreement(measured, reading=reading_runs(records)), "",
               "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
               *grounding_lines(records, cells), ""]
     lines += training_lines(bases, records, image, image_link)
