@@ -87,6 +87,11 @@ class Question:
     before: tuple[float, float, str | None]
     after: tuple[float, float, str | None]
 
+    @property
+    def arms(self) -> list[float]:
+        """The training probs the question's cells come from: the after cell's first, one when both share it."""
+        return [self.after[0]] if self.before[0] == self.after[0] else [self.after[0], self.before[0]]
+
     def verdict(self, d: Paired) -> str:
         """``more`` / ``fewer`` when the exact sign test gives p < 0.05, else ``no clear change``."""
         if d.p_value >= 0.05:  # also every tie: a tie's p is 1
@@ -126,9 +131,8 @@ def reading_runs(records: dict[str, list[dict]], reads: bool = True) -> dict[str
 def _seeds_text(seeds: list[int], q: Question, non_reading: set[tuple[float, int]]) -> str:
     """The training seeds that the paired test counts, then those among them whose run does not read its
     instruction, each arm's named by its prob when the question compares two arms."""
-    arms = [q.after[0]] if q.before[0] == q.after[0] else [q.after[0], q.before[0]]
-    blind = {prob: [str(s) for s in seeds if (prob, s) in non_reading] for prob in arms}
-    named = [", ".join(b) + (f" (prob {prob:g})" if len(arms) > 1 else "") for prob, b in blind.items() if b]
+    blind = {prob: [str(s) for s in seeds if (prob, s) in non_reading] for prob in q.arms}
+    named = [", ".join(b) + (f" (prob {prob:g})" if len(q.arms) > 1 else "") for prob, b in blind.items() if b]
     blind_text = f"; not reading its instruction: {'; '.join(named)}" if named else ""
     return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}{blind_text}"
 
@@ -182,7 +186,7 @@ def agreement(measured: dict[str, list[CellStats]],
             shared = sorted(set(_find(measured[b], common[0], *q.before).seeds)
                             & set(_find(measured[b], common[0], *q.after).seeds))
             if reading is not None:
-                shared = [s for s in shared if {(q.before[0], s), (q.after[0], s)} <= reading.get(b, set())]
+                shared = [s for s in shared if all((prob, s) in reading.get(b, set()) for prob in q.arms)]
             if shared:
                 seeds[b] = shared
             else:
