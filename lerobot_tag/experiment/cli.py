@@ -175,6 +175,11 @@ def sensitivity_path(cfg: ExperimentConfig, run: TrainRun) -> Path:
     return Path(cfg.results_dir) / run.name / "sensitivity.json"
 
 
+def _evaluated_from(path: Path, sha: str) -> bool:
+    """Whether the cell (or sensitivity) JSON at ``path`` exists and came from the checkpoint with this sha256."""
+    return path.is_file() and provenance.checkpoint_sha(json.loads(path.read_text())) == sha
+
+
 def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
     """Whether each trained run reads its instruction (experiment/sensitivity.py), one JSON per run next to its
     cells, so that the page reports a run that does not ground as such instead of hiding it in a pool. A run
@@ -188,7 +193,7 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
             logger.warning("skipping the sensitivity of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
         source = provenance.checkpoint(ckpt, Path(cfg.output_dir))
-        if path.is_file() and provenance.checkpoint_sha(json.loads(path.read_text())) == source["checkpoint"]["sha256"]:
+        if _evaluated_from(path, source["checkpoint"]["sha256"]):
             continue
         result = measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES, seed=cfg.eval_seed,
                          background_source=cfg.counterfactual_source)
@@ -255,8 +260,10 @@ def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cel
 
 
 def run_eval_stage(cfg: ExperimentConfig) -> None:
-    """Every cell without a result JSON, ``eval_workers`` at a time. When a cell fails, the cells not yet
-    started are dropped, those running finish and keep their JSON, and the first failure is raised."""
+    """Every cell without a result JSON from the run's current checkpoint, ``eval_workers`` at a time: a cell
+    from another checkpoint, or from one it did not record (a retrained run's), is evaluated again, so that
+    one run's cells never mix checkpoints. When a cell fails, the cells not yet started are dropped, those
+    running finish and keep their JSON, and the first failure is raised."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
     from itertools import islice
 
@@ -268,8 +275,13 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
         if not commands.has_weights(ckpt):
             logger.warning("skipping evaluation of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
-        todo += [(run, ckpt, s, c) for s, c in cfg.eval.cells(run)
-                 if not result_path(cfg, run, s.name, c.name).is_file()]
+        sha = provenance.sha256_file(ckpt / "model.safetensors")
+        paths = [(s, c, result_path(cfg, run, s.name, c.name)) for s, c in cfg.eval.cells(run)]
+        stale = [p for _, _, p in paths if p.is_file() and not _evaluated_from(p, sha)]
+        if stale:
+            logger.warning("%s: %d cells come from another checkpoint than %s (sha256 %s...) and are evaluated "
+                           "again", run.name, len(stale), ckpt, sha[:12])
+        todo += [(run, ckpt, s, c) for s, c, p in paths if not _evaluated_from(p, sha)]
     if not todo:
         return
     env = provenance.environment()  # the same for every cell of this stage

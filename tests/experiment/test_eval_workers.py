@@ -1,6 +1,6 @@
 """The eval stage runs ``eval_workers`` cells at once (each its own lerobot-eval process), keeps every finished
-cell when one fails, and evaluates on a rerun only the cells without a JSON. ``commands.evaluate`` is replaced by
-a fake here; the real lerobot-eval path with two workers is test_loop_cli's."""
+cell when one fails, and evaluates on a rerun only the cells without a JSON from the run's current checkpoint.
+``commands.evaluate`` is replaced by a fake here; the real lerobot-eval path with two workers is test_loop_cli's."""
 
 import json
 import threading
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_tag.experiment import cli, commands
+from lerobot_tag.experiment import cli, commands, provenance
 
 from .test_kept_checkpoints import _config, _pretrained
 
@@ -109,3 +109,28 @@ def test_a_cell_running_beside_a_failed_one_finishes_and_keeps_its_json(tmp_path
 def test_eval_workers_below_one_is_refused_with_the_fix(tmp_path):
     with pytest.raises(ValueError, match="eval_workers must be at least 1"):
         _config(tmp_path, eval_workers=0)
+
+
+def test_a_retrained_run_has_its_cells_from_the_old_checkpoint_evaluated_again(tmp_path, monkeypatch):
+    cfg = _experiment(tmp_path, workers=1)
+    monkeypatch.setattr(commands, "evaluate", _fake_evaluate(lambda name: None))
+    cli.experiment(cfg)
+    again = []
+    monkeypatch.setattr(commands, "evaluate", _fake_evaluate(again.append))
+    cli.experiment(cfg)
+    assert again == []  # same checkpoint: nothing to do
+
+    run_dir = tmp_path / "results" / "prob0.1_seed2" / "nominal"
+    unrecorded = json.loads((run_dir / "w1.json").read_text())
+    unrecorded["provenance"] = {"status": "unrecorded"}  # as the cells from before provenance was recorded
+    (run_dir / "w1.json").write_text(json.dumps(unrecorded))
+    cli.experiment(cfg)
+    assert again == ["w1"]  # a cell that cannot be shown to come from this checkpoint
+
+    again.clear()
+    weights = tmp_path / "kept" / cfg.runs[0].name / "model.safetensors"
+    weights.write_bytes(b"retrained")  # the run trained again: a new checkpoint in the same place
+    cli.experiment(cfg)
+    assert sorted(again) == sorted(CELLS)
+    retrained = provenance.sha256_file(weights)
+    assert {provenance.checkpoint_sha(json.loads(p.read_text())) for p in run_dir.glob("*.json")} == {retrained}
