@@ -17,6 +17,8 @@ from policy.helpers import raw_observation as policy_observation
 
 from lerobot_tag.attention import AttentionCapture, capture_chunk, covered_patches, layout_for, object_shares
 from lerobot_tag.attention.capture import PaliGemmaAttentionLayout
+from lerobot_tag.attention.recipes import recipe_pairs, recipe_table, recipe_verdict, runs_table, runs_verdict
+from lerobot_tag.attention.runs import Run, load_run
 from lerobot_tag.attention.share import attention_share, chance, patch_fractions
 from lerobot_tag.attention.stats import compare_groups, paired_difference
 
@@ -236,28 +238,70 @@ def test_the_demo_writes_its_attention_figure_next_to_its_table(tmp_path):
     assert (out / "demo_attention.png").stat().st_size > 10_000
 
 
-def test_two_runs_are_compared_scene_by_scene_and_on_the_target_itself():
-    """The baseline table: a run whose action tokens look twice as much at the target's patch than uniform has a
-    larger target share than a uniform run on the same scenes, and a positive target-over-distractor excess."""
-    from pathlib import Path
+def _scene(seed: int, target_weight: float) -> dict:
+    """A scene whose action tokens look ``target_weight`` times more at the target's patch than at any other."""
+    m = np.ones(10)
+    m[0] = target_weight
+    m = m * np.random.default_rng(seed).uniform(0.9, 1.1, size=10)
+    return {"reset_seed": seed, "episode_seed": seed, "covered": {"target": [0], "distractors": [[1], [2]]},
+            "plain": {"map": m.tolist(), "all": {"target": float(m[0] / m.sum())}}}
 
-    from lerobot_tag.attention.report import Run, runs_table, runs_verdict
 
-    def scene(seed: int, target_weight: float) -> dict:
-        m = np.ones(10)
-        m[0] = target_weight
-        noise = np.random.default_rng(seed).uniform(0.9, 1.1, size=10)
-        m = m * noise
-        return {"reset_seed": seed, "covered": {"target": [0], "distractors": [[1], [2]]},
-                "plain": {"map": m.tolist(), "all": {"target": float(m[0] / m.sum())}}}
+def _run(name: str, target_weight: float, seeds=range(30), cells=None):
+    return Run(Path("attention") / name, {"policy_type": "tag_pi0"},
+               {"d6": [_scene(s, target_weight) for s in seeds]}, cells=cells or {})
 
-    uniform = Run(Path("a/uniform"), {}, {"d6": [scene(s, 1.0) for s in range(30)]})
-    looking = Run(Path("b/looking"), {}, {"d6": [scene(s, 2.0) for s in range(30)]})
-    lines = runs_table([uniform, looking])
-    first, second = lines[2], lines[3]
-    assert first.startswith("| d6 | uniform |") and second.startswith("| d6 | looking |")
-    cells = [c.strip() for c in second.split("|")]
-    assert float(cells[4].split()[0]) > 0.05  # share difference against the first run, paired by scene
-    assert float(cells[6].split()[0]) > 0.05 and "p < 1e-4" in cells[6]  # the excess is on the target itself
-    assert float([c.strip() for c in first.split("|")][6].split()[0]) < 0.03  # the uniform run: none
-    assert "looking's plain target share is larger than uniform's" in runs_verdict([uniform, looking])[0]
+
+def test_the_recipes_are_compared_seed_by_seed_on_the_same_scenes_and_on_the_target_itself():
+    """Swap runs that look twice as much at the target as uniform baselines: each seed's row and the pooled row show
+    a larger share, and the target-over-distractor excess too; a seed with only one recipe is not paired."""
+    runs = [_run("prob0.1_seed1", 2.0), _run("prob0_seed1", 1.0), _run("prob0.1_seed2", 2.0),
+            _run("prob0_seed2_retrain", 1.0), _run("prob0.1_seed3", 2.0)]
+    pairs = recipe_pairs(runs)
+    assert [(seed, swap.name, base.name) for seed, swap, base in pairs] == [
+        (1, "prob0.1_seed1", "prob0_seed1"), (2, "prob0.1_seed2", "prob0_seed2_retrain")]
+    rows = [[c.strip() for c in line.split("|")] for line in recipe_table(pairs)[2:]]
+    assert [r[2] for r in rows] == ["1", "2", "all 2 (scene pairs pooled)"]
+    for r in rows:
+        assert float(r[6].split()[0]) > 0.05 and r[7] == "< 1e-4"  # swap - baseline, paired by scene
+        assert float(r[8].split()[0]) > 0.05  # on the target itself, not on every block
+    assert rows[2][9] == "60"
+    verdict = recipe_verdict(pairs)
+    assert "`d6`, 2 training seeds: the swap's run has the larger plain target share in 2" in verdict[0]
+    assert "p = 0.5" in verdict[2]
+
+
+def test_two_folders_of_one_training_run_are_refused_with_the_fix():
+    with pytest.raises(ValueError, match="a run has one checkpoint: remove the folder"):
+        recipe_pairs([_run("prob0_seed1", 1.0), _run("prob0_seed1_retrain", 1.0)])
+
+
+def test_every_run_says_whether_its_share_predicts_its_own_success():
+    """A run whose successful episodes are those it looks at the target in: AUC 1; a run without cells: not joined."""
+    looking = [_scene(s, 3.0) for s in range(20)]
+    scenes = looking + [_scene(s, 1.0) for s in range(20, 40)]
+    episodes = {s["episode_seed"]: {"is_success": s["reset_seed"] < 20} for s in scenes}
+    joined = Run(Path("attention/prob0.1_seed1"), {"policy_type": "tag_pi0"}, {"d6": scenes},
+                 cells={"d6": {"w1": episodes}})
+    rows = runs_table([joined, _run("prob0_seed1", 1.0)])
+    first, second = ([c.strip() for c in line.split("|")] for line in rows[2:])
+    assert first[6] == "20 / 20" and first[7].startswith("1.000")
+    assert second[6] == "not joined with cells"
+    assert runs_verdict([joined, _run("prob0_seed1", 1.0)]) == (
+        "Does the share predict success? In 1 of 1 run-settings the AUC interval excludes 0.5 (uncorrected); "
+        "prob0.1_seed1 on `d6`: higher in successes.")
+
+
+def test_a_run_is_joined_only_with_cells_of_its_own_checkpoint(tmp_path):
+    folder = tmp_path / "attention" / "prob0_seed2"
+    (folder / "d6").mkdir(parents=True)
+    (folder / "run.json").write_text(json.dumps({"settings": ["d6"], "policy_sha256": "new", "guidance_scale": 1.25,
+                                                 "uncond_mode": "background", "experiment_run": "prob0_seed2"}))
+    (folder / "d6" / "seed7.json").write_text(json.dumps(_scene(7, 1.0)))
+    cell = tmp_path / "results" / "prob0_seed2" / "d6" / "w1.json"
+    cell.parent.mkdir(parents=True)
+    # a retrained run's old cell, an unrecorded one, and one of this checkpoint
+    for sha, joined in (("old", False), (None, False), ("new", True)):
+        cell.write_text(json.dumps({"provenance": {"checkpoint": {"sha256": sha}} if sha else {"status": "unrecorded"},
+                                    "episodes": [{"episode_seed": 7, "is_success": True}]}))
+        assert bool(load_run(folder, tmp_path / "results").cells) is joined

@@ -34,6 +34,12 @@ arms:
 bases:
   tag_pi05: experiments/tag_clutter_10k_pi05/results
   tag_smolvla: experiments/tag_clutter_10k_smolvla/results
+# Where each run's action tokens look (lerobot-tag-attention, docs/attention.md): the attention stage measures
+# every run with a checkpoint on the first 100 evaluation scenes of d6 and near. prob0_seed1_retrain is an
+# earlier retrain of the baseline's seed 1 whose checkpoint was not kept (measured by hand before this stage).
+attention_dir: experiments/tag_clutter_10k/attention
+attention_settings: [d6, near]
+attention_scenes: 100
 train:
   steps: 10000
   batch_size: 32

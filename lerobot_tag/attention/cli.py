@@ -47,8 +47,8 @@ class AttentionConfig:
     patch_min_fraction: float = 0.0  # a patch is an object's if more than this fraction of its pixels are
     num_figures: int = 1  # per setting
     batch_size: int = 10  # scenes per policy call (one JSON per scene all the same)
-    # The experiment run the checkpoint is (prob0.1_seed1, ...), for the report's join with its cells;
-    # None: found from the checkpoint's sha256 in the cells' provenance.
+    # The experiment run the checkpoint is (prob0.1_seed1, ...), for the report's join with its cells (only
+    # cells that record this checkpoint's sha256 are joined); None: found from that sha256.
     experiment_run: str | None = None
     output_dir: str = "outputs/attention/tag_pi0_tiny_reach"
     device: str = "cpu"
@@ -88,13 +88,17 @@ def load_images(path: Path) -> dict:
         return {k: z[k] for k in z.files}
 
 
-def _check_run(out: Path, run: dict) -> None:
+def _check_run(out: Path, run: dict, work_left: bool) -> None:
+    """Refuse a folder that holds a run with other settings; (re)write ``run.json`` only when scenes are to be
+    analysed, so that a finished folder keeps the provenance of the run that made it."""
     path = out / "run.json"
     if path.is_file():
         old = json.loads(path.read_text())
         diff = {k: (old.get(k), run[k]) for k in IDENTITY if old.get(k) != run[k]}
         if diff:
             raise ValueError(f"{out} holds a run with other settings {diff} (was, now); pass another --output_dir.")
+        if not work_left:
+            return
     write_json(path, run)
 
 
@@ -122,10 +126,9 @@ def run_attention(cfg: AttentionConfig) -> Path:
     out = Path(cfg.output_dir)
     run = {**asdict(cfg), **provenance(Path(cfg.policy_path)),
            "num_inference_steps": policy.model.tag_num_steps(), "policy_type": policy.name}
-    _check_run(out, run)
-
     todo = {s: [seed for seed in cfg.scene_seeds if not (out / s / f"seed{seed}.json").is_file()]
             for s in cfg.settings}
+    _check_run(out, run, any(todo.values()))
     figures = set(cfg.scene_seeds[: cfg.num_figures])
     with tqdm(total=sum(map(len, todo.values())), desc="attention", unit="scene") as bar:
         for setting, seeds in todo.items():

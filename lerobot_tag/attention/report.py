@@ -12,110 +12,21 @@ shares are also compared between runs, paired by scene.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..experiment.cells import wilson
 from ..experiment.figures import save_figure
-from ..experiment.plan import Cell
 from .cli import load_images
+from .recipes import recipe_pairs, recipe_table, recipe_verdict, runs_table, runs_verdict
+from .runs import Run, chance_shares, excess, excesses, fmt_ci, fmt_p, load_run, scene_values, target_margin
 from .stats import bootstrap_mean, compare_groups, paired_difference
 
 DEFAULT_RUN = "experiments/tag_clutter_10k/attention/prob0.1_seed1"
 DEFAULT_RESULTS = "experiments/tag_clutter_10k/results"
 BRANCH_LABELS = {"plain": "w = 1 (plain)", "cond": "guided, cond (real image)", "uncond": "guided, uncond image"}
-
-
-@dataclass
-class Run:
-    path: Path
-    config: dict
-    scenes: dict[str, list[dict]]  # setting -> results by reset seed
-    experiment_run: str | None = None
-    cells: dict[str, dict[str, dict[int, dict]]] = field(default_factory=dict)  # setting -> cell -> seed -> ep
-
-    @property
-    def name(self) -> str:
-        return self.experiment_run or self.path.name
-
-    @property
-    def guided_cell(self) -> str:
-        return Cell(self.config["guidance_scale"], self.config["uncond_mode"]).name
-
-
-def load_run(path: Path, results_dir: Path) -> Run:
-    config = json.loads((path / "run.json").read_text())
-    scenes = {}
-    for setting in config["settings"]:
-        found = [json.loads(p.read_text()) for p in (path / setting).glob("seed*.json")]
-        if found:
-            scenes[setting] = sorted(found, key=lambda r: r["reset_seed"])
-    run = Run(path, config, scenes, config.get("experiment_run") or find_experiment_run(config, results_dir))
-    if run.experiment_run:
-        for setting in scenes:
-            for cell in ("w1", run.guided_cell):
-                f = results_dir / run.experiment_run / setting / f"{cell}.json"
-                if f.is_file():
-                    eps = json.loads(f.read_text())["episodes"]
-                    run.cells.setdefault(setting, {})[cell] = {e["episode_seed"]: e for e in eps}
-    return run
-
-
-def find_experiment_run(config: dict, results_dir: Path) -> str | None:
-    """The experiment run whose cells record this checkpoint's sha256."""
-    for cell in sorted(results_dir.glob("*/*/w1.json")):
-        prov = json.loads(cell.read_text()).get("provenance", {})
-        if prov.get("checkpoint", {}).get("sha256") == config["policy_sha256"]:
-            return cell.parent.parent.name
-    return None
-
-
-# --- numbers ---------------------------------------------------------------------------------------
-def _fmt_ci(mean: float, low: float, high: float, digits: int = 3) -> str:
-    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
-def _p(p: float) -> str:
-    return f"{p:.2g}" if p >= 1e-4 else "< 1e-4"
-
-
-def _values(scenes: list[dict], branch: str, key: str = "target", view: str = "all") -> np.ndarray:
-    return np.array([s[branch][view][key] for s in scenes], dtype=float)
-
-
-def _margin(scenes: list[dict], branch: str) -> np.ndarray:
-    return np.array([s[branch]["all"]["target"] - (s[branch]["all"]["top_distractor"] or 0.0) for s in scenes])
-
-
-def _chance(scenes: list[dict]) -> np.ndarray:
-    return np.array([s["chance"]["target"] for s in scenes])
-
-
-def _map(scene: dict, branch: str, layer: int | None) -> np.ndarray:
-    return np.asarray(scene[branch]["map"] if layer is None else scene[branch]["map_per_layer"][layer], dtype=float)
-
-
-def excess(scene: dict, branch: str, layer: int | None = None) -> tuple[float, float]:
-    """(target share - its chance, mean over distractors of share - chance) of one scene's map (all layers, or one).
-
-    A distractor's chance is its own patch fraction, so the two are comparable whatever the objects' sizes."""
-    m = _map(scene, branch, layer)
-    total, p = m.sum(), len(m)
-
-    def one(idx: list[int]) -> float:
-        return float(m[idx].sum() / total - len(idx) / p)
-
-    ds = [one(d) for d in scene["covered"]["distractors"]]
-    return one(scene["covered"]["target"]), float(np.mean(ds)) if ds else float("nan")
-
-
-def _excesses(scenes: list[dict], branch: str, layer: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    e = np.array([excess(s, branch, layer) for s in scenes])
-    return e[:, 0], e[:, 1]
 
 
 def shares_table(run: Run) -> list[str]:
@@ -126,15 +37,16 @@ def shares_table(run: Run) -> list[str]:
     for setting, scenes in run.scenes.items():
         n_d = len(scenes[0]["distractor_names"])
         for branch in ("plain", "cond", "uncond"):
-            target, top = _values(scenes, branch), _values(scenes, branch, "top_distractor")
-            t_ex, d_ex = _excesses(scenes, branch)
+            target, top = scene_values(scenes, branch), scene_values(scenes, branch, "top_distractor")
+            t_ex, d_ex = excesses(scenes, branch)
             above = sum(s[branch]["all"]["target_above_distractors"] for s in scenes)
             lo, hi = wilson(above, len(scenes))
             mass = np.mean([s[branch]["key_mass"][run.config["camera"]] for s in scenes])
             lines.append(
-                f"| {setting} | {BRANCH_LABELS[branch]} | {_fmt_ci(*bootstrap_mean(target))} | "
-                f"{_chance(scenes).mean():.3f} | {_fmt_ci(*bootstrap_mean(t_ex))} | {_fmt_ci(*bootstrap_mean(d_ex))} | "
-                f"{_fmt_ci(*bootstrap_mean(top))} | {100 * above / len(scenes):.0f} [{100 * lo:.0f}, {100 * hi:.0f}] "
+                f"| {setting} | {BRANCH_LABELS[branch]} | {fmt_ci(*bootstrap_mean(target))} | "
+                f"{chance_shares(scenes).mean():.3f} | {fmt_ci(*bootstrap_mean(t_ex))} | "
+                f"{fmt_ci(*bootstrap_mean(d_ex))} | "
+                f"{fmt_ci(*bootstrap_mean(top))} | {100 * above / len(scenes):.0f} [{100 * lo:.0f}, {100 * hi:.0f}] "
                 f"({100 / (n_d + 1):.0f}) | {mass:.3f} | {len(scenes)} |")
     return lines
 
@@ -148,13 +60,13 @@ def layers_table(run: Run) -> list[str]:
     for setting, scenes in run.scenes.items():
         layers = len(scenes[0]["plain"]["map_per_layer"])
         for layer in [*range(layers), None]:
-            t_ex, d_ex = _excesses(scenes, "plain", layer)
+            t_ex, d_ex = excesses(scenes, "plain", layer)
             spec = paired_difference(t_ex, d_ex)
-            cond, uncond = _excesses(scenes, "cond", layer)[0], _excesses(scenes, "uncond", layer)[0]
+            cond, uncond = excesses(scenes, "cond", layer)[0], excesses(scenes, "uncond", layer)[0]
             cu = paired_difference(cond, uncond)  # the chance term cancels
-            lines.append(f"| {setting} | {'all' if layer is None else layer} | {_fmt_ci(*bootstrap_mean(t_ex))} | "
-                         f"{_fmt_ci(*bootstrap_mean(d_ex))} | {_fmt_ci(spec.mean, spec.low, spec.high)} | "
-                         f"{_p(spec.p)} | {_fmt_ci(cu.mean, cu.low, cu.high)} |")
+            lines.append(f"| {setting} | {'all' if layer is None else layer} | {fmt_ci(*bootstrap_mean(t_ex))} | "
+                         f"{fmt_ci(*bootstrap_mean(d_ex))} | {fmt_ci(spec.mean, spec.low, spec.high)} | "
+                         f"{fmt_p(spec.p)} | {fmt_ci(cu.mean, cu.low, cu.high)} |")
     return lines
 
 
@@ -166,8 +78,8 @@ def differences_table(run: Run) -> list[str]:
              "|---|---|---|---|---|"]
     for setting, scenes in run.scenes.items():
         for a, b, label in pairs:
-            d = paired_difference(_values(scenes, a), _values(scenes, b))
-            lines.append(f"| {setting} | {label} | {_fmt_ci(d.mean, d.low, d.high, 4)} | {_p(d.p)} | {d.n} |")
+            d = paired_difference(scene_values(scenes, a), scene_values(scenes, b))
+            lines.append(f"| {setting} | {label} | {fmt_ci(d.mean, d.low, d.high, 4)} | {fmt_p(d.p)} | {d.n} |")
     return lines
 
 
@@ -182,9 +94,10 @@ def outcome_rows(run: Run) -> list[tuple[str, str, str, str, object, int]]:
             matched = [(s, episodes[s["episode_seed"]]) for s in scenes if s["episode_seed"] in episodes]
             ok = np.array([e["is_success"] for _, e in matched], dtype=bool)
             ms = [s for s, _ in matched]
-            metrics = (("target share", _values(ms, branch)), ("target - top distractor", _margin(ms, branch)))
-            for metric, values in metrics:
-                rows.append((setting, cell, branch, metric, compare_groups(values[ok], values[~ok]), len(matched)))
+            metrics = (("target share", scene_values(ms, branch)),
+                       ("target - top distractor", target_margin(ms, branch)))
+            for metric, v in metrics:
+                rows.append((setting, cell, branch, metric, compare_groups(v[ok], v[~ok]), len(matched)))
     return rows
 
 
@@ -202,8 +115,8 @@ def layer_outcome_table(run: Run) -> list[str]:
             share = np.array([excess(s, "plain", layer)[0] + s["chance"]["target"] for s, _ in matched])
             g = compare_groups(share[ok], share[~ok])
             if g is not None:
-                lines.append(f"| {setting} | {layer} | {g.n_yes} / {g.n_no} | {_fmt_ci(g.auc, g.auc_low, g.auc_high)} "
-                             f"| {_p(g.p)} |")
+                lines.append(f"| {setting} | {layer} | {g.n_yes} / {g.n_no} | {fmt_ci(g.auc, g.auc_low, g.auc_high)} "
+                             f"| {fmt_p(g.p)} |")
     return lines
 
 
@@ -216,8 +129,8 @@ def outcome_table(rows) -> list[str]:
             lines.append(f"| {setting} | {cell} ({branch}) | {metric} | {n} matched, one outcome only | | | | | |")
             continue
         lines.append(f"| {setting} | {cell} ({branch}) | {metric} | {g.n_yes} / {g.n_no} | {g.mean_yes:.3f} | "
-                     f"{g.mean_no:.3f} | {_fmt_ci(g.diff, g.diff_low, g.diff_high)} | "
-                     f"{_fmt_ci(g.auc, g.auc_low, g.auc_high)} | {_p(g.p)} |")
+                     f"{g.mean_no:.3f} | {fmt_ci(g.diff, g.diff_low, g.diff_high)} | "
+                     f"{fmt_ci(g.auc, g.auc_low, g.auc_high)} | {fmt_p(g.p)} |")
     return lines
 
 
@@ -246,10 +159,10 @@ def chance_verdict(run: Run) -> str:
 
     parts = []
     for setting, scenes in run.scenes.items():
-        t_ex, d_ex = _excesses(scenes, "plain")
+        t_ex, d_ex = excesses(scenes, "plain")
         spec = paired_difference(t_ex, d_ex)
         layers = len(scenes[0]["plain"]["map_per_layer"])
-        per_layer = [paired_difference(*_excesses(scenes, "plain", i)) for i in range(layers)]
+        per_layer = [paired_difference(*excesses(scenes, "plain", i)) for i in range(layers)]
         specific = [str(i) for i, d in enumerate(per_layer) if d.low > 0]
         against = [str(i) for i, d in enumerate(per_layer) if d.high < 0]
         parts.append(
@@ -260,52 +173,6 @@ def chance_verdict(run: Run) -> str:
             + (f" and falls short of it in layer{'s' if len(against) > 1 else ''} {', '.join(against)}"
                if against else ""))
     return "At w = 1, " + ". ".join(parts) + "."
-
-
-def runs_table(runs: list[Run]) -> list[str]:
-    """Plain target shares of every run against the first, paired by scene (same settings and seeds), and each
-    run's target excess over a distractor's (whether more attention on the target is attention on *it*)."""
-    first = runs[0]
-    lines = [f"| setting | run | plain target share [95% CI] | - {first.name} [95% CI] | Wilcoxon p | "
-             "target excess - distractor excess [95% CI] | scenes |",
-             "|---|---|---|---|---|---|---|"]
-    for setting, scenes in first.scenes.items():
-        base = {s["reset_seed"]: s for s in scenes}
-        for run in runs:
-            other = [s for s in run.scenes.get(setting, []) if s["reset_seed"] in base]
-            if not other:
-                continue
-            mine = _values(other, "plain")
-            spec = paired_difference(*_excesses(other, "plain"))
-            specific = f"{_fmt_ci(spec.mean, spec.low, spec.high)} (p {_p(spec.p)})"
-            if run is first:
-                lines.append(f"| {setting} | {run.name} | {_fmt_ci(*bootstrap_mean(mine))} | | | {specific} | "
-                             f"{len(other)} |")
-                continue
-            d = paired_difference(mine, _values([base[s["reset_seed"]] for s in other], "plain"))
-            lines.append(f"| {setting} | {run.name} | {_fmt_ci(*bootstrap_mean(mine))} | "
-                         f"{_fmt_ci(d.mean, d.low, d.high)} | {_p(d.p)} | {specific} | {d.n} |")
-    return lines
-
-
-def runs_verdict(runs: list[Run]) -> list[str]:
-    """The runs table in words, computed from its intervals, with what a comparison of checkpoints can say."""
-    first, out = runs[0], []
-    for run in runs[1:]:
-        for setting, scenes in first.scenes.items():
-            base = {s["reset_seed"]: s for s in scenes}
-            other = [s for s in run.scenes.get(setting, []) if s["reset_seed"] in base]
-            if not other:
-                continue
-            d = paired_difference(_values(other, "plain"), _values([base[s["reset_seed"]] for s in other], "plain"))
-            word = "larger" if d.low > 0 else ("smaller" if d.high < 0 else "no different")
-            out.append(f"`{setting}`: {run.name}'s plain target share is {word} than {first.name}'s "
-                       f"({d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]).")
-    return [" ".join(out), "",
-            "Each row is one checkpoint (one training seed), so a difference here is between two trained models, "
-            "not yet an effect of the training recipe; it becomes one when every seed of both recipes shows it. A "
-            "retrained run (`_retrain`) is a new checkpoint, not the one the experiment's committed cells of that "
-            "run came from (its sha256 is in Provenance), so its scenes are not joined with those cells."]
 
 
 # --- figures ---------------------------------------------------------------------------------------
@@ -346,7 +213,7 @@ def plot_profiles(run: Run, path: Path) -> Path:
                 cis = np.array([bootstrap_mean(per[:, i])[1:] for i in x])
                 ax.plot(x, per.mean(axis=0), "o-", color=color, label=BRANCH_LABELS[branch], ms=3)
                 ax.fill_between(x, cis[:, 0], cis[:, 1], color=color, alpha=0.2)
-            ax.axhline(_chance(scenes).mean(), color="k", ls=":", lw=1, label="chance (target's patch fraction)")
+            ax.axhline(chance_shares(scenes).mean(), color="k", ls=":", lw=1, label="chance (target's patch fraction)")
             ax.set_xticks(x)
             ax.set_xlabel(xlabel)
             ax.set_ylabel("target attention share")
@@ -456,30 +323,18 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         lines += [f"![target share per layer and step]({images['profiles']})", "",
                   "Target share per expert layer (averaged over the Euler steps) and per Euler step (averaged over "
                   "the layers): mean over scenes with its 95% bootstrap band; dotted: chance.", ""]
-    lines += ["## Against the baseline (prob 0)", ""]
-    if len(runs) > 1:
-        lines += [*runs_table(runs), "", *runs_verdict(runs), ""]
+    lines += ["## Against the baseline (prob 0): does training with the swap raise the target share?", ""]
+    pairs = recipe_pairs(runs)
+    if pairs:
+        lines += [*recipe_table(pairs), "", *recipe_verdict(pairs), ""]
     else:
-        lines += [
-            "The paper's attention argument compares TAG with the plain policy. This run is the only checkpoint of "
-            "the experiment that was kept (`checkpoints/tag_pi0_tiny_reach`); the baseline (prob 0) and the other "
-            "seeds' checkpoints were not, so that comparison cannot be made here. When they exist (retrained with "
-            "`lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml "
-            "--stages='[record,train]'`), "
-            "on the same scenes:",
-            "",
-            "```bash",
-            "lerobot-tag-attention \\",
-            "  --policy_path=outputs/experiment10k/train/prob0_seed1/checkpoints/010000/pretrained_model \\",
-            "  --experiment_run=prob0_seed1 --output_dir=outputs/attention/prob0_seed1",
-            f"python -m lerobot_tag.attention.report {run.path} outputs/attention/prob0_seed1",
-            "```",
-            "",
-            "which adds a table of the plain target share of each run against this one, paired by scene. A retrained "
-            "baseline is a new checkpoint, not the one the committed prob0 cells came from (the report joins a run "
-            "with its cells by checkpoint sha256 or `--experiment_run`).",
-            "",
-        ]
+        lines += ["No training seed has an attention run of both recipes yet. The experiment's `attention` stage "
+                  "measures every run that has a checkpoint (`lerobot-tag-experiment --config_path=experiments/"
+                  "tag_clutter_10k/config.yaml --stages='[attention,report]'`).", ""]
+    if len(runs) > 1:
+        lines += ["### Every run", "", *runs_table(runs), "", runs_verdict(runs), "",
+                  "A run without cells of its checkpoint (a retrained run's folder, `_retrain`, whose cells came from "
+                  "another checkpoint) is not joined with success.", ""]
     lines += [
         "## Running it", "",
         "```bash",
@@ -488,6 +343,8 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         "  --torch_threads=1 --output_dir=experiments/tag_clutter_10k/attention/prob0.1_seed1",
         "# this page and docs/images/attention_{scenes,profiles}.png",
         f"{command}",
+        "# or both steps for every run of the experiment that has a checkpoint (its config's attention_dir)",
+        "lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml --stages='[attention,report]'",
         "```", "",
         "Flags: `--settings` (experiment setting names: `d6`, `near`, `lookalike+d6`, `nominal`, ...), `--first_seed` "
         "and `--num_scenes` or `--seeds`, `--guidance_scale`, `--uncond_mode`, `--camera`, `--image_size`, "

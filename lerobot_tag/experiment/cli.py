@@ -1,4 +1,5 @@
-"""``lerobot-tag-experiment``: record -> train (seeds x counterfactual_prob) -> sensitivity -> evaluate -> report.
+"""``lerobot-tag-experiment``: record -> train (seeds x counterfactual_prob) -> sensitivity -> attention -> evaluate
+-> report.
 
 Every step is a project or LeRobot CLI (``lerobot-tag-record``, ``lerobot-train``, ``lerobot-eval``);
 each is skipped when its output exists and training resumes from its last checkpoint, so the
@@ -28,7 +29,7 @@ from . import commands, provenance
 from .grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
 from .plan import DEFAULT_POLICY_TYPE, EvalPlan, TrainRun, parse_setting
 
-STAGES = ("record", "train", "sensitivity", "eval", "report")
+STAGES = ("record", "train", "sensitivity", "attention", "eval", "report")
 SENSITIVITY_EPISODES = 20
 POLICY_TYPES = ("tag_pi0", "tag_pi05", "tag_smolvla")
 logger = logging.getLogger(__name__)
@@ -77,6 +78,12 @@ class ExperimentConfig:
     # where training and evaluation look first: output_dir does not outlive a session, and a run takes longer
     # to train than to evaluate. Empty: checkpoints stay in output_dir only.
     checkpoints_dir: str = ""
+    # Where each run's action tokens look (lerobot-tag-attention): one folder per run under attention_dir
+    # (committed), on the first attention_scenes evaluation scenes of each attention setting; the report stage
+    # writes attention.md beside docs_path from every folder there. Empty: no attention stage.
+    attention_dir: str = ""
+    attention_settings: list[str] = field(default_factory=lambda: ["d6", "near"])
+    attention_scenes: int = 100
     train: TrainSpec = field(default_factory=TrainSpec)
     eval: EvalPlan = field(default_factory=EvalPlan)
     eval_episodes: int = 100
@@ -113,6 +120,11 @@ class ExperimentConfig:
             raise ValueError(f"counterfactual_source={self.counterfactual_source!r}: use one of "
                              f"{list(BACKGROUND_SOURCES)} (render: exact; telea, ns: OpenCV inpainting).")
         parse_setting(self.train_setting)
+        for setting in self.attention_settings:
+            parse_setting(setting)
+        if self.attention_dir and self.counterfactual_source != "render":
+            raise ValueError(f"attention_dir with counterfactual_source={self.counterfactual_source!r}: the attention "
+                             "tool guides with the exact background only; leave attention_dir empty for this arm.")
         self.eval.cells(TrainRun(0.1, 0))  # validates settings and modes before anything runs
 
     @property
@@ -259,6 +271,42 @@ def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cel
     })
 
 
+def run_attention_stage(cfg: ExperimentConfig) -> None:
+    """``lerobot-tag-attention`` on each run with a checkpoint, into ``<attention_dir>/<run>`` (resumable). A
+    folder that measured another checkpoint (the run was retrained) is measured again from scratch."""
+    import shutil
+
+    from ..attention.capture import LAYOUTS
+    from ..attention.cli import AttentionConfig, run_attention
+
+    for run in cfg.runs:
+        ckpt, out = cfg.checkpoint(run), Path(cfg.attention_dir) / run.name
+        if not commands.has_weights(ckpt):
+            logger.warning("skipping the attention of %s: no final checkpoint at %s yet", run.name, ckpt)
+            continue
+        if run.policy_type not in LAYOUTS:
+            logger.warning("skipping the attention of %s: %s has no attention capture (docs/attention.md)",
+                           run.name, run.policy_type)
+            continue
+        recorded = out / "run.json"
+        sha = provenance.sha256_file(ckpt / "model.safetensors")
+        if recorded.is_file() and json.loads(recorded.read_text()).get("policy_sha256") != sha:
+            logger.warning("%s: %s measured another checkpoint; measuring %s again", run.name, out, ckpt)
+            shutil.rmtree(out)
+        run_attention(AttentionConfig(policy_path=str(ckpt), settings=list(cfg.attention_settings),
+                                      first_seed=cfg.eval_seed, num_scenes=cfg.attention_scenes,
+                                      image_size=cfg.image_size, experiment_run=run.name, output_dir=str(out),
+                                      torch_threads=1))
+
+
+def attention_folders(cfg: ExperimentConfig) -> list[Path]:
+    """The attention run folders under ``attention_dir``: this config's runs in their order (the first is the one the
+    page details), then any other folder (a retrained run's old measurement, ``_retrain``) by name."""
+    found = {p.parent.name: p.parent for p in Path(cfg.attention_dir).glob("*/run.json")}
+    ours = [found.pop(r.name) for r in cfg.runs if r.name in found]
+    return ours + [found[k] for k in sorted(found)]
+
+
 def run_eval_stage(cfg: ExperimentConfig) -> None:
     """Every cell without a result JSON from the run's current checkpoint, ``eval_workers`` at a time: a cell
     from another checkpoint, or from one it did not record (a retrained run's), is evaluated again, so that
@@ -324,12 +372,21 @@ def experiment(cfg: ExperimentConfig) -> None:
                 commands.archive(done, kept)
     if "sensitivity" in cfg.stages:
         run_sensitivity_stage(cfg)
+    if "attention" in cfg.stages and cfg.attention_dir:
+        run_attention_stage(cfg)
     if "eval" in cfg.stages:
         run_eval_stage(cfg)
     if "report" in cfg.stages:
         from .report import write_report
 
         write_report(Path(cfg.results_dir), Path(cfg.docs_path), Path(cfg.images_dir))
+        folders = attention_folders(cfg) if cfg.attention_dir else []
+        if folders:
+            from ..attention.report import write_report as write_attention_report
+
+            command = "python -m lerobot_tag.attention.report " + " ".join(str(f) for f in folders)
+            write_attention_report(folders, Path(cfg.docs_path).parent / "attention.md", Path(cfg.images_dir),
+                                   Path(cfg.results_dir), command)
 
 
 def main() -> None:

@@ -1,0 +1,154 @@
+"""Does training with the swap raise the target share? The attention report's comparison of the two training
+recipes (``counterfactual_prob`` > 0 against the baseline's 0), seed by seed on the same scenes, and each run's
+own numbers, with whether its share predicts its episodes' success.
+
+A run folder is placed by its experiment run's name (``prob0.1_seed2``, ``tag_pi05_prob0_seed1``; a suffix such
+as ``_retrain`` is allowed) and the policy type in its ``run.json``.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..experiment.plan import DEFAULT_POLICY_TYPE, TrainRun
+from .runs import Run, excesses, fmt_ci, fmt_p, scene_values
+from .stats import bootstrap_mean, compare_groups, paired_difference
+
+_RUN_NAME = re.compile(r"^(?:tag_[a-z0-9]+_)?prob(?P<prob>\d+(?:\.\d+)?)_seed(?P<seed>\d+)")
+
+
+def training_run(run: Run) -> TrainRun | None:
+    """The training run an attention folder measured, or None when its name does not say."""
+    m = _RUN_NAME.match(run.name)
+    if m is None:
+        return None
+    return TrainRun(float(m["prob"]), int(m["seed"]), run.config.get("policy_type", DEFAULT_POLICY_TYPE))
+
+
+def recipe_pairs(runs: list[Run]) -> list[tuple[int, Run, Run]]:
+    """(training seed, swap run, baseline run) for each policy type and seed that has both recipes."""
+    by: dict[tuple[str, int, bool], Run] = {}
+    for run in runs:
+        t = training_run(run)
+        if t is None:
+            continue
+        key = (t.policy_type, t.seed, t.counterfactual_prob > 0)
+        if key in by:
+            raise ValueError(f"{by[key].path} and {run.path} both measure {t.name} ({t.policy_type}); a run has one "
+                             "checkpoint: remove the folder of the checkpoint that is no longer the run's.")
+        by[key] = run
+    return [(seed, by[(ptype, seed, True)], base) for (ptype, seed, swap), base in sorted(by.items())
+            if not swap and (ptype, seed, True) in by]
+
+
+def _paired_scenes(a: Run, b: Run, setting: str) -> tuple[list[dict], list[dict]]:
+    """The scenes both runs measured in ``setting``, in the same order."""
+    theirs = {s["reset_seed"]: s for s in b.scenes.get(setting, [])}
+    mine = [s for s in a.scenes.get(setting, []) if s["reset_seed"] in theirs]
+    return mine, [theirs[s["reset_seed"]] for s in mine]
+
+
+def _specific(scenes: list[dict]) -> np.ndarray:
+    """Per scene: the target's excess attention over chance minus a distractor's (is it the target, or any block?)."""
+    t_ex, d_ex = excesses(scenes, "plain")
+    return t_ex - d_ex
+
+
+def _settings(pairs) -> list[str]:
+    return list(dict.fromkeys(s for _, swap, _ in pairs for s in swap.scenes))
+
+
+def recipe_table(pairs: list[tuple[int, Run, Run]]) -> list[str]:
+    lines = ["| setting | training seed | swap run | plain target share, swap [95% CI] | baseline [95% CI] | "
+             "swap - baseline [95% CI] | Wilcoxon p | on the target itself: swap - baseline [95% CI] | scenes |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for setting in _settings(pairs):
+        pooled_share, pooled_specific = [], []
+        for seed, swap, base in pairs:
+            a, b = _paired_scenes(swap, base, setting)
+            if not a:
+                continue
+            share = paired_difference(scene_values(a, "plain"), scene_values(b, "plain"))
+            spec = paired_difference(_specific(a), _specific(b))
+            pooled_share.append(scene_values(a, "plain") - scene_values(b, "plain"))
+            pooled_specific.append(_specific(a) - _specific(b))
+            lines.append(f"| {setting} | {seed} | {swap.name} | {fmt_ci(*bootstrap_mean(scene_values(a, 'plain')))} | "
+                         f"{fmt_ci(*bootstrap_mean(scene_values(b, 'plain')))} | "
+                         f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
+                         f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |")
+        if len(pooled_share) > 1:
+            share = paired_difference(np.concatenate(pooled_share), 0)
+            spec = paired_difference(np.concatenate(pooled_specific), 0)
+            lines.append(f"| {setting} | all {len(pooled_share)} (scene pairs pooled) | | | | "
+                         f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
+                         f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |")
+    return lines
+
+
+def recipe_verdict(pairs: list[tuple[int, Run, Run]]) -> list[str]:
+    """The recipe table in words, computed from its intervals, with what its number of seeds can say."""
+    out = []
+    for setting in _settings(pairs):
+        diffs = [paired_difference(scene_values(a, "plain"), scene_values(b, "plain"))
+                 for a, b in (_paired_scenes(swap, base, setting) for _, swap, base in pairs) if a]
+        up, down = sum(d.low > 0 for d in diffs), sum(d.high < 0 for d in diffs)
+        out.append(f"`{setting}`, {_seeds(len(diffs))}: the swap's run has the larger plain target share in {up}, the "
+                   f"smaller in {down}, no clear difference in {len(diffs) - up - down}.")
+    n = len(pairs)
+    return [" ".join(out), "",
+            "Each seed's row compares two checkpoints on the same scenes. A pooled row treats the checkpoint pairs as "
+            "fixed: it says what these checkpoints do, not yet what the recipe does over training seeds. For that the "
+            f"seeds' directions count, and with {_seeds(n)} a two-sided sign test over seeds gives at best "
+            f"p = {min(1.0, 2 * 0.5 ** n):.2g} (6 seeds that agree are needed for p < 0.05). *On the target itself* is "
+            "the target's excess over chance minus a distractor's, so a recipe that draws attention onto every block "
+            "does not count as looking at the target."]
+
+
+def _seeds(n: int) -> str:
+    return f"{n} training seed{'s' if n != 1 else ''}"
+
+
+def runs_table(runs: list[Run]) -> list[str]:
+    """Every run's plain target share, its excess on the target over a distractor's, and whether the share predicts
+    the run's own w = 1 episodes' success (joined by episode seed with its experiment cells)."""
+    lines = ["| setting | run | counterfactual_prob | plain target share [95% CI] | target excess - distractor "
+             "excess [95% CI] (p) | w = 1 success / failure | AUC of the share for success [95% CI] | "
+             "Mann-Whitney p | scenes |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for run in runs:
+        t = training_run(run)
+        for setting, scenes in run.scenes.items():
+            spec = paired_difference(*excesses(scenes, "plain"))
+            row = (f"| {setting} | {run.name} | {'' if t is None else f'{t.counterfactual_prob:g}'} | "
+                   f"{fmt_ci(*bootstrap_mean(scene_values(scenes, 'plain')))} | "
+                   f"{fmt_ci(spec.mean, spec.low, spec.high)} ({fmt_p(spec.p)}) | ")
+            g = _outcome(run, setting, scenes)
+            lines.append(row + ("not joined with cells | | | " if g is None else
+                                f"{g.n_yes} / {g.n_no} | {fmt_ci(g.auc, g.auc_low, g.auc_high)} | {fmt_p(g.p)} | ")
+                         + f"{len(scenes)} |")
+    return lines
+
+
+def _outcome(run: Run, setting: str, scenes: list[dict]):
+    """The plain target share in the run's successful w = 1 episodes against its failed ones (None: not joined)."""
+    episodes = run.cells.get(setting, {}).get("w1")
+    if not episodes:
+        return None
+    matched = [s for s in scenes if s["episode_seed"] in episodes]
+    ok = np.array([episodes[s["episode_seed"]]["is_success"] for s in matched], dtype=bool)
+    share = scene_values(matched, "plain")
+    return compare_groups(share[ok], share[~ok])
+
+
+def runs_verdict(runs: list[Run]) -> str:
+    tested = [(run.name, setting, g) for run in runs for setting, scenes in run.scenes.items()
+              if (g := _outcome(run, setting, scenes)) is not None]
+    if not tested:
+        return "No run is joined with its cells, so no share is compared with success."
+    clear = [(name, setting, g) for name, setting, g in tested if g.auc_low > 0.5 or g.auc_high < 0.5]
+    found = "".join(f"; {name} on `{setting}`: higher in {'successes' if g.auc > 0.5 else 'failures'}"
+                    for name, setting, g in clear)
+    return (f"Does the share predict success? In {len(clear)} of {len(tested)} run-settings the AUC interval "
+            f"excludes 0.5 (uncorrected){found}.")
