@@ -262,10 +262,11 @@ def test_the_recipes_are_compared_seed_by_seed_on_the_same_scenes_and_on_the_tar
         (1, "prob0.1_seed1", "prob0_seed1"), (2, "prob0.1_seed2", "prob0_seed2_retrain")]
     rows = [[c.strip() for c in line.split("|")] for line in recipe_table(pairs)[2:]]
     assert [r[2] for r in rows] == ["1", "2", "all 2 (scene pairs pooled)"]
+    assert [r[4] for r in rows] == ["prob0_seed1", "prob0_seed2_retrain", ""]
     for r in rows:
-        assert float(r[6].split()[0]) > 0.05 and r[7] == "< 1e-4"  # swap - baseline, paired by scene
-        assert float(r[8].split()[0]) > 0.05  # on the target itself, not on every block
-    assert rows[2][9] == "60"
+        assert float(r[7].split()[0]) > 0.05 and r[8] == "< 1e-4"  # swap - baseline, paired by scene
+        assert float(r[9].split()[0]) > 0.05  # on the target itself, not on every block
+    assert rows[2][10] == "60"
     verdict = recipe_verdict(pairs)
     assert "`d6`, 2 training seeds: the swap's run has the larger plain target share in 2" in verdict[0]
     assert "p = 0.5" in verdict[2]
@@ -305,3 +306,36 @@ def test_a_run_is_joined_only_with_cells_of_its_own_checkpoint(tmp_path):
         cell.write_text(json.dumps({"provenance": {"checkpoint": {"sha256": sha}} if sha else {"status": "unrecorded"},
                                     "episodes": [{"episode_seed": 7, "is_success": True}]}))
         assert bool(load_run(folder, tmp_path / "results").cells) is joined
+
+
+def test_the_results_page_summarises_the_attention_folders_its_config_names(tmp_path):
+    """A config with attention_dir: the experiment's page gets the recipe table of the folders there and links the
+    attention page; without it, no such section."""
+    from lerobot_tag.experiment.report import write_report
+
+    results = tmp_path / "experiment" / "results"
+    cell = results / "prob0.1_seed1" / "d6" / "w1.json"
+    cell.parent.mkdir(parents=True)
+    cell.write_text(json.dumps({"run": "prob0.1_seed1", "counterfactual_prob": 0.1, "train_seed": 1,
+                                "setting": {"name": "d6"}, "guidance_scale": 1.0, "uncond_mode": None,
+                                "n_episodes": 2, "episodes": [
+                                    {"episode_seed": i, "instruction": "go to the red block", "steps": 20,
+                                     "is_success": i == 0, "wrong_object": False, "near_miss": False,
+                                     "process_score": 1.0} for i in range(2)]}))
+    for name, weight in (("prob0.1_seed1", 2.0), ("prob0_seed1", 1.0)):
+        folder = tmp_path / "attention" / name
+        (folder / "d6").mkdir(parents=True)
+        (folder / "run.json").write_text(json.dumps({"settings": ["d6"], "policy_sha256": name, "guidance_scale": 1.25,
+                                                     "uncond_mode": "background", "policy_type": "tag_pi0"}))
+        for s in range(20):
+            (folder / "d6" / f"seed{s}.json").write_text(json.dumps(_scene(s, weight)))
+    config = tmp_path / "experiment" / "config.yaml"
+    page = tmp_path / "docs" / "results.md"
+    config.write_text(f"attention_dir: {tmp_path / 'attention'}\n")
+    text = write_report(results, page, tmp_path / "docs" / "images", config)
+    section = text.split("## Where the action tokens look")[1].split("\n## ")[0]
+    assert "[attention.md](attention.md)" in section
+    row = next(line for line in section.splitlines() if line.startswith("| d6 | 1 | prob0.1_seed1 |"))
+    assert float(row.split("|")[7].split()[0]) > 0.05  # the swap run looks at the target more, paired by scene
+    config.write_text("train_setting: nominal\n")
+    assert "## Where the action tokens look" not in write_report(results, page, tmp_path / "docs" / "images", config)

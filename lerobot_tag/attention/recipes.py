@@ -61,9 +61,10 @@ def _settings(pairs) -> list[str]:
 
 
 def recipe_table(pairs: list[tuple[int, Run, Run]]) -> list[str]:
-    lines = ["| setting | training seed | swap run | plain target share, swap [95% CI] | baseline [95% CI] | "
-             "swap - baseline [95% CI] | Wilcoxon p | on the target itself: swap - baseline [95% CI] | scenes |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| setting | training seed | swap run | baseline run | plain target share, swap [95% CI] | baseline "
+             "[95% CI] | swap - baseline [95% CI] | Wilcoxon p | on the target itself: swap - baseline [95% CI] | "
+             "scenes |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for setting in _settings(pairs):
         pooled_share, pooled_specific = [], []
         for seed, swap, base in pairs:
@@ -74,14 +75,15 @@ def recipe_table(pairs: list[tuple[int, Run, Run]]) -> list[str]:
             spec = paired_difference(_specific(a), _specific(b))
             pooled_share.append(scene_values(a, "plain") - scene_values(b, "plain"))
             pooled_specific.append(_specific(a) - _specific(b))
-            lines.append(f"| {setting} | {seed} | {swap.name} | {fmt_ci(*bootstrap_mean(scene_values(a, 'plain')))} | "
+            lines.append(f"| {setting} | {seed} | {swap.name} | {base.name} | "
+                         f"{fmt_ci(*bootstrap_mean(scene_values(a, 'plain')))} | "
                          f"{fmt_ci(*bootstrap_mean(scene_values(b, 'plain')))} | "
                          f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
                          f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |")
         if len(pooled_share) > 1:
             share = paired_difference(np.concatenate(pooled_share), 0)
             spec = paired_difference(np.concatenate(pooled_specific), 0)
-            lines.append(f"| {setting} | all {len(pooled_share)} (scene pairs pooled) | | | | "
+            lines.append(f"| {setting} | all {len(pooled_share)} (scene pairs pooled) | | | | | "
                          f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
                          f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |")
     return lines
@@ -152,3 +154,19 @@ def runs_verdict(runs: list[Run]) -> str:
                     for name, setting, g in clear)
     return (f"Does the share predict success? In {len(clear)} of {len(tested)} run-settings the AUC interval "
             f"excludes 0.5 (uncorrected){found}.")
+
+
+def results_section(runs: list[Run], page: str) -> list[str]:
+    """The experiment page's summary of the attention page (``page``, a link): the recipes compared seed by seed, and
+    whether the share predicts success."""
+    pairs = recipe_pairs(runs)
+    lines = ["## Where the action tokens look", "",
+             "The target attention share: the part of the action tokens' attention on the guided camera's patches that "
+             "falls on the target's (the env's exact mask), in the plain chunk of each scene's first observation, "
+             "averaged over Euler steps and layers; one folder per run with a checkpoint, on the first evaluation "
+             f"scenes of each setting. Per layer, the guided branches, figures and provenance: [{page}]({page}).", ""]
+    if pairs:
+        lines += [*recipe_table(pairs), "", *recipe_verdict(pairs), ""]
+    else:
+        lines += ["No training seed has an attention run of both recipes yet.", ""]
+    return lines + [runs_verdict(runs), ""]

@@ -377,7 +377,7 @@ def experiment(cfg: ExperimentConfig) -> None:
     if "eval" in cfg.stages:
         run_eval_stage(cfg)
     if "report" in cfg.stages:
-        from .report import write_report
+        from .report import ATTENTION_PAGE, write_report
 
         write_report(Path(cfg.results_dir), Path(cfg.docs_path), Path(cfg.images_dir))
         folders = attention_folders(cfg) if cfg.attention_dir else []
@@ -385,7 +385,7 @@ def experiment(cfg: ExperimentConfig) -> None:
             from ..attention.report import write_report as write_attention_report
 
             command = "python -m lerobot_tag.attention.report " + " ".join(str(f) for f in folders)
-            write_attention_report(folders, Path(cfg.docs_path).parent / "attention.md", Path(cfg.images_dir),
+            write_attention_report(folders, Path(cfg.docs_path).parent / ATTENTION_PAGE, Path(cfg.images_dir),
                                    Path(cfg.results_dir), command)
 
 
