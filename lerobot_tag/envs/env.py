@@ -35,6 +35,7 @@ from .perturbations import (
     apply_model_perturbations,
     sensor_noise,
 )
+from .rendering import SharedContextRenderer
 from .scene import FRONT_FOVY, FRONT_LOOKAT, FRONT_POS, GRIPPER_QUAT, SceneIds, build_model, set_box_half_size
 from .tasks import (
     ACTION_DIM,
@@ -126,11 +127,12 @@ class TagClutterEnv(gym.Env):
         self.metrics_path = metrics_path
         self.render_mode = render_mode
 
-        self.model, self.ids = build_model(1 + num_distractors, with_zone=self.family == "pick_place")
+        self._layout = (1 + num_distractors, self.family == "pick_place")  # what build_model compiles the XML from
+        self.model, self.ids = build_model(*self._layout)
         self.data = mujoco.MjData(self.model)
         self.targets = perturbation_targets(self.model, self.ids)
         self.defaults = Defaults.capture(self.model, self.targets)
-        self._renderer: mujoco.Renderer | None = None  # created lazily (inside async workers)
+        self._renderer: SharedContextRenderer | None = None  # created lazily (inside async workers)
         self._obj_rgba = self.model.geom_rgba[self.ids.object_geoms].copy()
 
         h = w = image_size
@@ -212,19 +214,16 @@ class TagClutterEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     @property
-    def renderer(self) -> mujoco.Renderer:
+    def renderer(self) -> SharedContextRenderer:
         if self._renderer is None:
             try:
-                self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+                self._renderer = SharedContextRenderer(self.model, self._layout, self.image_size)
             except mujoco.FatalError as err:  # MuJoCo's own message does not say which setting fixes it
                 raise RuntimeError(
                     f"tag_clutter could not open an OpenGL context for rendering (MUJOCO_GL="
                     f"{os.environ.get('MUJOCO_GL', '<unset>')}): {err}. On a machine without a display, "
                     "set MUJOCO_GL=egl (or MUJOCO_GL=osmesa with libosmesa6 installed) before starting Python."
                 ) from err
-            flags = self._renderer.scene.flags
-            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         return self._renderer
 
     def _render(self, camera: str, hidden: np.ndarray | None = None, segmentation: bool = False) -> np.ndarray:
@@ -235,14 +234,7 @@ class TagClutterEnv(gym.Env):
             saved = self.model.geom_rgba[hidden, 3].copy()
             self.model.geom_rgba[hidden, 3] = 0.0
         try:
-            r.update_scene(self.data, camera=camera)
-            if segmentation:
-                r.enable_segmentation_rendering()
-                try:
-                    return r.render().copy()
-                finally:
-                    r.disable_segmentation_rendering()
-            return r.render().copy()
+            return r.render(self.data, camera, segmentation)
         finally:
             if saved is not None:
                 self.model.geom_rgba[hidden, 3] = saved
@@ -421,6 +413,4 @@ class TagClutterEnv(gym.Env):
             f.write(json.dumps(row) + os.linesep)
 
     def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._renderer = None  # its render context is shared with the process's other scenes of this layout
