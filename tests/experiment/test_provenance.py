@@ -149,11 +149,16 @@ def test_backfill_marks_known_and_unknown_runs_once(tmp_path, monkeypatch):
         bf.backfill(Path("res"), tmp_path)
 
 
-def test_the_committed_cells_are_backfilled():
-    """Read-only: every committed cell carries a provenance, and only the shipped run's name a checkpoint."""
-    shipped = provenance.sha256_file(REPO / "checkpoints" / "tag_pi0_tiny_reach" / "model.safetensors")
-    for results in ("experiments/tag_clutter_10k/results", "experiments/tag_clutter/results"):
+def test_the_committed_cells_name_their_runs_kept_checkpoint():
+    """Read-only: every committed cell carries a provenance; a cell that names a checkpoint names its run's kept one
+    (a retrained run's cells are evaluated again), and only the shipped run's cells were backfilled."""
+    kept = {"experiments/tag_clutter_10k/results": REPO / "checkpoints" / "tag_clutter_10k",
+            "experiments/tag_clutter/results": None}
+    for results, kept_dir in kept.items():
         cells = load_cells(REPO / results)
         assert all("provenance" in c for c in cells)
         credited = {(c["run"], provenance.checkpoint_sha(c)) for c in cells if provenance.checkpoint_sha(c)}
-        assert credited == ({("prob0.1_seed1", shipped)} if results in bf.KNOWN else set())
+        assert all(kept_dir and sha == provenance.sha256_file(kept_dir / run / "model.safetensors")
+                   for run, sha in credited)
+        backfilled = {c["run"] for c in cells if c["provenance"].get("status") == "backfilled"}
+        assert backfilled == ({"prob0.1_seed1"} if results in bf.KNOWN else set())
