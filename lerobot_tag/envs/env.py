@@ -134,6 +134,11 @@ class TagClutterEnv(gym.Env):
         self.defaults = Defaults.capture(self.model, self.targets)
         self._renderer: SharedContextRenderer | None = None  # created lazily (inside async workers)
         self._obj_rgba = self.model.geom_rgba[self.ids.object_geoms].copy()
+        # geom id -> block index / finger index (-1: neither), for grasped()
+        self._block_index = np.full(self.model.ngeom, -1)
+        self._block_index[self.ids.object_geoms] = np.arange(len(self.ids.object_geoms))
+        self._finger_index = np.full(self.model.ngeom, -1)
+        self._finger_index[self.ids.finger_geoms] = np.arange(len(self.ids.finger_geoms))
 
         h = w = image_size
         img = spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8)
@@ -200,13 +205,11 @@ class TagClutterEnv(gym.Env):
     def grasped(self) -> np.ndarray:
         """(n,) whether both fingers touch each block."""
         touch = np.zeros((len(self.ids.object_geoms), 2), dtype=bool)
-        index = {int(g): i for i, g in enumerate(self.ids.object_geoms)}
-        fingers = {int(g): k for k, g in enumerate(self.ids.finger_geoms)}
-        for c in self.data.contact[: self.data.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            for a, b in ((g1, g2), (g2, g1)):
-                if a in index and b in fingers:
-                    touch[index[a], fingers[b]] = True
+        g1, g2 = self.data.contact.geom1, self.data.contact.geom2  # the ncon active contacts
+        for a, b in ((g1, g2), (g2, g1)):
+            block, finger = self._block_index[a], self._finger_index[b]
+            hit = (block >= 0) & (finger >= 0)
+            touch[block[hit], finger[hit]] = True
         return touch.all(axis=1)
 
     def _agent_pos(self) -> np.ndarray:

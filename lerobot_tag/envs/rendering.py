@@ -36,7 +36,7 @@ class SharedContextRenderer:
     ``layout`` must name what the model was compiled from (its XML): two models with one layout share the
     context's textures and meshes."""
 
-    def __init__(self, model: mujoco.MjModel, layout: tuple, size: int, max_geom: int = 10000):
+    def __init__(self, model: mujoco.MjModel, layout: tuple, size: int, max_geom: int = 1000):
         self.model, self.size = model, size
         self.scene = mujoco.MjvScene(model, maxgeom=max_geom)
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # shadows and reflections cost 10x in software

@@ -8,6 +8,8 @@ geom would also change pixels outside its silhouette.
 
 from __future__ import annotations
 
+import copy
+import functools
 import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,7 +137,14 @@ class SceneIds:
 
 
 def build_model(n_objects: int, with_zone: bool) -> tuple[mujoco.MjModel, SceneIds]:
-    """Compile the scene with ``n_objects`` blocks (target and distractors) and a wrist camera."""
+    """The scene with ``n_objects`` blocks (target and distractors) and a wrist camera: a copy of its compiled model,
+    which each env edits (colours, sizes, perturbations). Compiling costs ~0.1 s, paid once per process and layout
+    instead of once per env of a vector env."""
+    return copy.deepcopy(_compiled(n_objects, with_zone))
+
+
+@functools.cache
+def _compiled(n_objects: int, with_zone: bool) -> tuple[mujoco.MjModel, SceneIds]:
     spec = mujoco.MjSpec.from_string(_scene_xml(n_objects, with_zone))
     gripper = spec.body(f"{ROBOT_PREFIX}gripper_link")
     # Gripper frame: +x points out of the fingers (down at reset), -z points away from the robot.

@@ -35,3 +35,30 @@ def test_dart_noise_is_seeded_and_records_clean_actions(make_tag_env):
     quiet = ScriptedExpert(env, noise_std=0.0, seed=7)
     clean_q, noisy_q = quiet.act()
     np.testing.assert_array_equal(clean_q, noisy_q)
+
+
+def _grasped_by_contact_loop(env) -> np.ndarray:
+    """grasped() as the plain loop over the active contacts it was written as."""
+    touch = np.zeros((len(env.ids.object_geoms), 2), dtype=bool)
+    blocks = {int(g): i for i, g in enumerate(env.ids.object_geoms)}
+    fingers = {int(g): k for k, g in enumerate(env.ids.finger_geoms)}
+    for c in env.data.contact[: env.data.ncon]:
+        for a, b in ((int(c.geom1), int(c.geom2)), (int(c.geom2), int(c.geom1))):
+            if a in blocks and b in fingers:
+                touch[blocks[a], fingers[b]] = True
+    return touch.all(axis=1)
+
+
+def test_grasped_matches_the_contact_loop_through_expert_grasps(make_tag_env):
+    env = make_tag_env(task="pick_place", num_distractors=3, image_size=32)
+    expert, held = ScriptedExpert(env), 0
+    for seed in range(2):
+        env.reset(seed=seed)
+        expert.reset(seed)
+        for _ in range(120):
+            np.testing.assert_array_equal(env.grasped(), _grasped_by_contact_loop(env))
+            held += int(env.grasped()[0])
+            *_, terminated, truncated, _ = env.step(expert.act()[1])
+            if terminated or truncated:
+                break
+    assert held > 10  # the expert's grasps were among the states compared

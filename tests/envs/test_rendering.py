@@ -52,4 +52,4 @@ def test_another_layout_gets_its_own_context(make_tag_env):
     place.reset(seed=0)
     assert reach.renderer._context is not place.renderer._context
     np.testing.assert_array_equal(place._render("front"), _reference(place, "front"))
-    assert len({k for k in rendering._CONTEXTS if k[0] in (reach._layout, place._layout)}) == 2
+    assert {(reach._layout, 64, 64), (place._layout, 64, 64)} <= set(rendering._CONTEXTS)
