@@ -49,6 +49,12 @@ def load_run(path: Path, results_dir: Path) -> Run:
     return run
 
 
+def run_folders(attention_dir: Path) -> list[Path]:
+    """The ``lerobot-tag-attention`` folders under ``attention_dir``, by name: an experiment's swap runs
+    (``prob0.1_seed1``, ...) come before its baselines (``prob0_seed1``), so the first is the page's detailed run."""
+    return sorted(p.parent for p in Path(attention_dir).glob("*/run.json"))
+
+
 def find_experiment_run(config: dict, results_dir: Path) -> str | None:
     """The experiment run whose cells record this checkpoint's sha256."""
     for cell in sorted(results_dir.glob("*/*/w1.json")):

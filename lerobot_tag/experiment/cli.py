@@ -299,14 +299,6 @@ def run_attention_stage(cfg: ExperimentConfig) -> None:
                                       torch_threads=1))
 
 
-def attention_folders(cfg: ExperimentConfig) -> list[Path]:
-    """The attention run folders under ``attention_dir``: this config's runs in their order (the first is the one the
-    page details), then any other folder (a retrained run's old measurement, ``_retrain``) by name."""
-    found = {p.parent.name: p.parent for p in Path(cfg.attention_dir).glob("*/run.json")}
-    ours = [found.pop(r.name) for r in cfg.runs if r.name in found]
-    return ours + [found[k] for k in sorted(found)]
-
-
 def run_eval_stage(cfg: ExperimentConfig) -> None:
     """Every cell without a result JSON from the run's current checkpoint, ``eval_workers`` at a time: a cell
     from another checkpoint, or from one it did not record (a retrained run's), is evaluated again, so that
@@ -324,12 +316,13 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
             logger.warning("skipping evaluation of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
         sha = provenance.sha256_file(ckpt / "model.safetensors")
-        paths = [(s, c, result_path(cfg, run, s.name, c.name)) for s, c in cfg.eval.cells(run)]
-        stale = [p for _, _, p in paths if p.is_file() and not _evaluated_from(p, sha)]
+        missing = [(s, c, result_path(cfg, run, s.name, c.name)) for s, c in cfg.eval.cells(run)]
+        missing = [(s, c, p) for s, c, p in missing if not _evaluated_from(p, sha)]
+        stale = sum(p.is_file() for *_, p in missing)
         if stale:
             logger.warning("%s: %d cells come from another checkpoint than %s (sha256 %s...) and are evaluated "
-                           "again", run.name, len(stale), ckpt, sha[:12])
-        todo += [(run, ckpt, s, c) for s, c, p in paths if not _evaluated_from(p, sha)]
+                           "again", run.name, stale, ckpt, sha[:12])
+        todo += [(run, ckpt, s, c) for s, c, _ in missing]
     if not todo:
         return
     env = provenance.environment()  # the same for every cell of this stage
@@ -377,10 +370,11 @@ def experiment(cfg: ExperimentConfig) -> None:
     if "eval" in cfg.stages:
         run_eval_stage(cfg)
     if "report" in cfg.stages:
+        from ..attention.runs import run_folders
         from .report import ATTENTION_PAGE, write_report
 
         write_report(Path(cfg.results_dir), Path(cfg.docs_path), Path(cfg.images_dir))
-        folders = attention_folders(cfg) if cfg.attention_dir else []
+        folders = run_folders(Path(cfg.attention_dir)) if cfg.attention_dir else []
         if folders:
             from ..attention.report import write_report as write_attention_report
 

@@ -328,9 +328,9 @@ def render(stats: list[CellStats], config_text: str | None, images: dict[str, st
 def attention_section(attention_dir: Path, results_dir: Path) -> list[str] | None:
     """The summary of the attention page (``ATTENTION_PAGE``, beside this one) from every run folder there."""
     from ..attention.recipes import results_section
-    from ..attention.runs import load_run
+    from ..attention.runs import load_run, run_folders
 
-    folders = sorted(p.parent for p in attention_dir.glob("*/run.json"))
+    folders = run_folders(attention_dir)
     return results_section([load_run(f, results_dir) for f in folders], ATTENTION_PAGE) if folders else None
 
 

@@ -60,7 +60,7 @@ def test_every_run_with_a_checkpoint_is_measured_and_a_retrained_one_from_scratc
     assert not done.exists()  # another checkpoint: measured again from scratch
 
 
-def test_the_report_stage_writes_the_attention_page_from_every_folder_in_the_runs_order(tmp_path, monkeypatch):
+def test_the_report_stage_writes_the_attention_page_from_every_folder_swap_runs_first(tmp_path, monkeypatch):
     cfg = _config(tmp_path, stages=["report"])
     for name in ("prob0_seed1_retrain", "prob0_seed2", "prob0.1_seed1"):
         (tmp_path / "attention" / name).mkdir(parents=True)
@@ -70,7 +70,7 @@ def test_the_report_stage_writes_the_attention_page_from_every_folder_in_the_run
     monkeypatch.setattr(attention_report, "write_report", lambda *a: pages.append(a))
     cli.experiment(cfg)
     (folders, output, images, results, command), = pages
-    assert [f.name for f in folders] == ["prob0.1_seed1", "prob0_seed2", "prob0_seed1_retrain"]
+    assert [f.name for f in folders] == ["prob0.1_seed1", "prob0_seed1_retrain", "prob0_seed2"]
     assert output == tmp_path / "docs" / "attention.md" and results == tmp_path / "results"
     assert command.startswith("python -m lerobot_tag.attention.report ") and str(folders[0]) in command
 
