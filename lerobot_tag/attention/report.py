@@ -4,9 +4,10 @@
 
 Each scene's target share is joined, by episode seed, with that episode's outcome in the experiment's
 committed cell JSONs (``<results>/<run>/<setting>/w1.json`` for the plain chunk, ``w<scale>_<mode>.json``
-for the guided one), so the question "does the share predict success?" is answered per cell. With two
-or more run folders (the same scenes, other checkpoints: the prob 0 baseline, other seeds), the plain
-shares are also compared between runs, paired by scene.
+for the guided one; only cells of the run's own checkpoint), so the question "does the share predict
+success?" is answered per cell. With several run folders (the same scenes, other checkpoints: the prob 0
+baselines, other seeds), the two training recipes are compared seed by seed, paired by scene, and every
+run gets its own row (attention/recipes.py).
 """
 
 from __future__ import annotations
@@ -393,7 +394,7 @@ def write_report(run_dirs: list[Path], output: Path, images_dir: Path, results_d
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dirs", nargs="*", default=[DEFAULT_RUN], help="lerobot-tag-attention output folders; the first "
-                   "is the run the page is about, the others are compared with it")
+                   "is the run the page details, every folder enters the recipe comparison")
     p.add_argument("--output", default="docs/attention.md")
     p.add_argument("--images", default="docs/images")
     p.add_argument("--results", default=DEFAULT_RESULTS, help="the experiment's results folder (cell JSONs)")
