@@ -5,7 +5,8 @@
 evaluation, a quarter of a 100-episode cell here. Scenes compiled from the same XML have the same textures, meshes and
 material-texture bindings; what an episode changes (colours, block sizes, materials, camera, lights) is in the model
 and is read into each scene's own ``MjvScene`` at every update. So scenes of one layout share a context and keep
-every pixel (tests/envs/test_rendering.py compares them with ``mujoco.Renderer``).
+every pixel (tests/envs/test_rendering.py compares them with ``mujoco.Renderer``). A shared context serves one
+thread: lerobot-eval's sync vector env steps its scenes in one, and async envs are processes, each with its own.
 """
 
 from __future__ import annotations
