@@ -25,6 +25,9 @@ record_seed: 0
 # thread count) does not reproduce it bit for bit (its lookalike w = 1 cell: 7% vs 10%), so the whole
 # lookalike grid of seed 2 comes from the retrain, the seed's other settings from the first run. Both
 # runs read the instruction weakly (instruction change 0.44 and 0.19, vs 2.3-3.3 for seeds 1 and 3).
+# Seed 2 was trained a third time, with prob 0 seed 2, and both are kept (checkpoints/): the eval stage evaluates
+# a run's cells from another checkpoint again, so far prob 0 seed 2's 9 cells and prob 0.1 seed 2's d6 and near
+# cells; prob 0.1 seed 2's other settings are still the earlier runs' until it runs again.
 seeds: [1, 2, 3]
 counterfactual_probs: [0.1, 0.0]
 # The same recipe with Telea-inpainted counterfactuals (erased frames and background), compared on this page.
