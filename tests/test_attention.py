@@ -17,7 +17,15 @@ from policy.helpers import raw_observation as policy_observation
 
 from lerobot_tag.attention import AttentionCapture, capture_chunk, covered_patches, layout_for, object_shares
 from lerobot_tag.attention.capture import PaliGemmaAttentionLayout
-from lerobot_tag.attention.recipes import recipe_pairs, recipe_table, recipe_verdict, runs_table, runs_verdict
+from lerobot_tag.attention.recipes import (
+    outcomes,
+    recipe_pairs,
+    recipe_table,
+    recipe_verdict,
+    runs_table,
+    runs_verdict,
+    seed_differences,
+)
 from lerobot_tag.attention.runs import Run, load_run
 from lerobot_tag.attention.share import attention_share, chance, patch_fractions
 from lerobot_tag.attention.stats import compare_groups, paired_difference
@@ -260,14 +268,14 @@ def test_the_recipes_are_compared_seed_by_seed_on_the_same_scenes_and_on_the_tar
     pairs = recipe_pairs(runs)
     assert [(seed, swap.name, base.name) for seed, swap, base in pairs] == [
         (1, "prob0.1_seed1", "prob0_seed1"), (2, "prob0.1_seed2", "prob0_seed2_retrain")]
-    rows = [[c.strip() for c in line.split("|")] for line in recipe_table(pairs)[2:]]
+    rows = [[c.strip() for c in line.split("|")] for line in recipe_table(seed_differences(pairs))[2:]]
     assert [r[2] for r in rows] == ["1", "2", "all 2 (scene pairs pooled)"]
     assert [r[4] for r in rows] == ["prob0_seed1", "prob0_seed2_retrain", ""]
     for r in rows:
         assert float(r[7].split()[0]) > 0.05 and r[8] == "< 1e-4"  # swap - baseline, paired by scene
         assert float(r[9].split()[0]) > 0.05  # on the target itself, not on every block
     assert rows[2][10] == "60"
-    verdict = recipe_verdict(pairs)
+    verdict = recipe_verdict(seed_differences(pairs), len(pairs))
     assert "`d6`, 2 training seeds: the swap's run has the larger plain target share in 2" in verdict[0]
     assert "p = 0.5" in verdict[2]
 
@@ -284,11 +292,11 @@ def test_every_run_says_whether_its_share_predicts_its_own_success():
     episodes = {s["episode_seed"]: {"is_success": s["reset_seed"] < 20} for s in scenes}
     joined = Run(Path("attention/prob0.1_seed1"), {"policy_type": "tag_pi0"}, {"d6": scenes},
                  cells={"d6": {"w1": episodes}})
-    rows = runs_table([joined, _run("prob0_seed1", 1.0)])
+    rows = runs_table(outcomes([joined, _run("prob0_seed1", 1.0)]))
     first, second = ([c.strip() for c in line.split("|")] for line in rows[2:])
     assert first[6] == "20 / 20" and first[7].startswith("1.000")
     assert second[6] == "not joined with cells"
-    assert runs_verdict([joined, _run("prob0_seed1", 1.0)]) == (
+    assert runs_verdict(outcomes([joined, _run("prob0_seed1", 1.0)])) == (
         "Does the share predict success? In 1 of 1 run-settings the AUC interval excludes 0.5 (uncorrected); "
         "prob0.1_seed1 on `d6`: higher in successes.")
 

@@ -21,7 +21,7 @@ import numpy as np
 from ..experiment.cells import wilson
 from ..experiment.figures import save_figure
 from .cli import load_images
-from .recipes import recipe_pairs, recipe_table, recipe_verdict, runs_table, runs_verdict
+from .recipes import outcomes, recipe_pairs, recipe_section, runs_table, runs_verdict
 from .runs import Run, chance_shares, excess, excesses, fmt_ci, fmt_p, load_run, scene_values, target_margin
 from .stats import bootstrap_mean, compare_groups, paired_difference
 
@@ -327,13 +327,14 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
     lines += ["## Against the baseline (prob 0): does training with the swap raise the target share?", ""]
     pairs = recipe_pairs(runs)
     if pairs:
-        lines += [*recipe_table(pairs), "", *recipe_verdict(pairs), ""]
+        lines += recipe_section(pairs)
     else:
         lines += ["No training seed has an attention run of both recipes yet. The experiment's `attention` stage "
                   "measures every run that has a checkpoint (`lerobot-tag-experiment --config_path=experiments/"
                   "tag_clutter_10k/config.yaml --stages='[attention,report]'`).", ""]
     if len(runs) > 1:
-        lines += ["### Every run", "", *runs_table(runs), "", runs_verdict(runs), "",
+        rows = outcomes(runs)
+        lines += ["### Every run", "", *runs_table(rows), "", runs_verdict(rows), "",
                   "A run without cells of its checkpoint (a retrained run's folder, `_retrain`, whose cells came from "
                   "another checkpoint) is not joined with success.", ""]
     lines += [
