@@ -13,14 +13,14 @@ from lerobot_tag.attention import report as attention_report
 from lerobot_tag.experiment import cli, provenance
 from lerobot_tag.experiment import report as experiment_report
 
+from .test_kept_checkpoints import _config as _kept_config
 from .test_kept_checkpoints import _pretrained
 
 
 def _config(tmp_path, **kw) -> cli.ExperimentConfig:
-    return cli.ExperimentConfig(output_dir=str(tmp_path / "out"), results_dir=str(tmp_path / "results"),
-                                docs_path=str(tmp_path / "docs" / "results.md"), images_dir=str(tmp_path / "images"),
-                                checkpoints_dir=str(tmp_path / "kept"), attention_dir=str(tmp_path / "attention"),
-                                seeds=[1, 2], counterfactual_probs=[0.1, 0.0], **kw)
+    return _kept_config(tmp_path, docs_path=str(tmp_path / "docs" / "results.md"),
+                        checkpoints_dir=str(tmp_path / "kept"), attention_dir=str(tmp_path / "attention"),
+                        seeds=[1, 2], counterfactual_probs=[0.1, 0.0], **kw)
 
 
 def _fake_attention(calls):
