@@ -49,16 +49,6 @@ def shared_contexts(models) -> list[np.ndarray]:
     return [rendering.SharedContextRenderer(model, LAYOUT, SIZE).render(data, "front") for model, data in models]
 
 
-def _free_shared() -> None:
-    for gl, context in rendering._CONTEXTS.values():
-        if gl is not None:
-            gl.make_current()
-        context.free()
-        if gl is not None:
-            gl.free()
-    rendering._CONTEXTS.clear()
-
-
 def time_case(case, n: int) -> float:
     models = []
     for _ in range(n):
@@ -67,7 +57,7 @@ def time_case(case, n: int) -> float:
         mujoco.mj_forward(model, data)
         models.append((model, data))
     if case is shared_contexts:
-        _free_shared()
+        rendering.free_shared_contexts()
     t = time.perf_counter()
     case(models)
     return time.perf_counter() - t

@@ -31,6 +31,18 @@ def _shared_context(key: tuple, model: mujoco.MjModel, width: int, height: int):
     return _CONTEXTS[(key, width, height)]
 
 
+def free_shared_contexts() -> None:
+    """Free every shared context of this process (its textures and GL buffers); renderers made before must not
+    render again. For a long-lived process that is done with tag_clutter, and for timing a cold start."""
+    for gl, context in _CONTEXTS.values():
+        if gl is not None:
+            gl.make_current()
+        context.free()
+        if gl is not None:
+            gl.free()
+    _CONTEXTS.clear()
+
+
 class SharedContextRenderer:
     """Renders one model's scenes (RGB or geom segmentation) through its layout's shared context.
 

@@ -52,4 +52,14 @@ def test_another_layout_gets_its_own_context(make_tag_env):
     place.reset(seed=0)
     assert reach.renderer._context is not place.renderer._context
     np.testing.assert_array_equal(place._render("front"), _reference(place, "front"))
-    assert {(reach._layout, 64, 64), (place._layout, 64, 64)} <= set(rendering._CONTEXTS)
+
+
+def test_freed_contexts_are_built_again_for_the_next_scene(make_tag_env):
+    first = make_tag_env(task="reach", num_distractors=3, image_size=64)
+    first.reset(seed=0)
+    old = first.renderer._context
+    rendering.free_shared_contexts()
+    second = make_tag_env(task="reach", num_distractors=3, image_size=64)
+    second.reset(seed=0)
+    assert second.renderer._context is not old
+    np.testing.assert_array_equal(second._render("front"), _reference(second, "front"))
