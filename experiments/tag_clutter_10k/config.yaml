@@ -20,14 +20,13 @@ num_episodes: 600
 noise_std: 0.3
 stream_storage: sidecar
 record_seed: 0
-# tag_pi0 seed 2 was trained twice: its first checkpoint was lost (outputs/ is not kept) with 8 of its
-# 21 lookalike grid cells evaluated. The retrain (same config, resumed once at step 1000 with another
-# thread count) does not reproduce it bit for bit (its lookalike w = 1 cell: 7% vs 10%), so the whole
-# lookalike grid of seed 2 comes from the retrain, the seed's other settings from the first run. Both
-# runs read the instruction weakly (instruction change 0.44 and 0.19, vs 2.3-3.3 for seeds 1 and 3).
-# Seed 2 was trained a third time, with prob 0 seed 2, and both are kept (checkpoints/): the eval stage evaluates
-# a run's cells from another checkpoint again, so far prob 0 seed 2's 9 cells and prob 0.1 seed 2's d6 and near
-# cells; prob 0.1 seed 2's other settings are still the earlier runs' until it runs again.
+# tag_pi0 seed 2 was trained three times: the first two checkpoints were lost (outputs/ is not kept), the
+# third is kept (checkpoints/tag_clutter_10k/prob0.1_seed2, retrained beside prob 0 seed 2, kept too), and every
+# cell of both seed-2 runs is evaluated from its kept checkpoint (the eval stage evaluates a run's cells from another
+# checkpoint again). A retrain does not reproduce a run bit for bit (a LeRobot resume is not bit-exact either);
+# all three prob 0.1 trainings read the instruction weakly (instruction change 0.44, 0.19 and 0.40, vs 2.3-3.3 for
+# seeds 1 and 3). The d6 and near cells of prob 0.1 seed 2 were evaluated on an Intel Xeon with mujoco 4.1.0, its
+# other settings on an AMD EPYC with mujoco 4.2.0; the d6 w = 1 cell evaluated again there kept all 100 outcomes.
 seeds: [1, 2, 3]
 counterfactual_probs: [0.1, 0.0]
 # The same recipe with Telea-inpainted counterfactuals (erased frames and background), compared on this page.
