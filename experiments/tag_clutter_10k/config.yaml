@@ -76,8 +76,8 @@ eval:
   guide_baseline: false
   # Guidance schedules (beyond the paper): guide the first half, the second half or the middle of the
   # denoising steps instead of every step, at w = 1.25, 2 and 3 with the background, in the clutter
-  # (d6) and look-alike-colour (near) settings. Only seed 1's checkpoint survives (checkpoints/), so the
-  # sweep ran on it: --seeds='[1]' --counterfactual_probs='[0.1]' --stages='[eval,report]'.
+  # (d6) and look-alike-colour (near) settings, on the prob 0.1 runs whose checkpoint is kept (checkpoints/):
+  # seeds 1 and 2 (--seeds='[1,2]' --counterfactual_probs='[0.1]' --stages='[eval,report]'); seed 3's was lost.
   interval_settings: [d6, near]
   interval_scales: [1.25, 2.0, 3.0]
   intervals: [first_half, second_half, middle]
