@@ -54,7 +54,7 @@ def test_another_layout_gets_its_own_context(make_tag_env):
     np.testing.assert_array_equal(place._render("front"), _reference(place, "front"))
 
 
-def test_freed_contexts_are_built_again_for_the_next_scene(make_tag_env):
+def test_freed_contexts_are_built_again_for_new_and_earlier_scenes(make_tag_env):
     first = make_tag_env(task="reach", num_distractors=3, image_size=64)
     first.reset(seed=0)
     old = first.renderer._context
@@ -63,3 +63,5 @@ def test_freed_contexts_are_built_again_for_the_next_scene(make_tag_env):
     second.reset(seed=0)
     assert second.renderer._context is not old
     np.testing.assert_array_equal(second._render("front"), _reference(second, "front"))
+    np.testing.assert_array_equal(first._render("front"), _reference(first, "front"))  # a renderer made before
+    assert first.renderer._context is second.renderer._context
