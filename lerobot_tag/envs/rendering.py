@@ -16,7 +16,6 @@ import numpy as np
 
 # (layout key, width, height) -> (GL context or None, MjrContext); one per process: async envs each have their own.
 _CONTEXTS: dict[tuple, tuple[object | None, mujoco.MjrContext]] = {}
-_generation = 0  # bumped by free_shared_contexts, so that renderers made before fetch a new context
 
 
 def _shared_context(key: tuple, model: mujoco.MjModel, width: int, height: int):
@@ -36,7 +35,6 @@ def free_shared_contexts() -> None:
     """Free every shared context of this process (its textures and GL buffers); a renderer made before builds a
     new one when it renders again. For a long-lived process that is done with tag_clutter, and for timing a cold
     start."""
-    global _generation
     for gl, context in _CONTEXTS.values():
         if gl is not None:
             gl.make_current()
@@ -44,7 +42,6 @@ def free_shared_contexts() -> None:
         if gl is not None:
             gl.free()
     _CONTEXTS.clear()
-    _generation += 1
 
 
 class SharedContextRenderer:
@@ -61,11 +58,7 @@ class SharedContextRenderer:
         self.option = mujoco.MjvOption()
         self.rect = mujoco.MjrRect(0, 0, size, size)
         self._layout = layout
-        self._acquire()
-
-    def _acquire(self) -> None:
-        self._gl, self._context = _shared_context(self._layout, self.model, self.size, self.size)
-        self._generation = _generation
+        self._gl, self._context = _shared_context(layout, model, size, size)
 
     def _camera(self, name: str) -> mujoco.MjvCamera:
         cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, name)
@@ -84,8 +77,8 @@ class SharedContextRenderer:
         if segmentation:
             self.scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
             self.scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-        if self._generation != _generation:  # its context was freed
-            self._acquire()
+        # looked up again: a freed context (free_shared_contexts) is built anew, a live one is a dict hit
+        self._gl, self._context = _shared_context(self._layout, self.model, self.size, self.size)
         try:
             if self._gl is not None:
                 self._gl.make_current()
