@@ -89,16 +89,20 @@ def timed(fn, device: str, repeats: int) -> list[float]:
 
 
 def machine() -> dict:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=Path(__file__).parent).stdout.strip()
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent
+    ).stdout.strip()
     import transformers
 
     import lerobot
 
     cpu = platform.processor() or platform.machine()
     if Path("/proc/cpuinfo").is_file():
-        names = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                 if ln.startswith("model name")]
+        names = [
+            ln.split(":", 1)[1].strip()
+            for ln in Path("/proc/cpuinfo").read_text().splitlines()
+            if ln.startswith("model name")
+        ]
         cpu = names[0] if names else cpu
     info = {
         "load_avg_1min": os.getloadavg()[0],
@@ -177,20 +181,34 @@ def run_policy(policy_type: str, args, device: str) -> dict:
                 round_medians[name].append(statistics.median(times))
     plain = round_medians["plain (w = 1)"]
     results = {}
-    print(f"\n{policy_type}: model_size={size} device={device} batch=1 steps=10 camera={camera_res}px "
-          f"chunk={policy.config.chunk_size} threads={torch.get_num_threads()} rounds={args.rounds}")
+    print(
+        f"\n{policy_type}: model_size={size} device={device} batch=1 steps=10 camera={camera_res}px "
+        f"chunk={policy.config.chunk_size} threads={torch.get_num_threads()} rounds={args.rounds}"
+    )
     print(f"{'case':<32}{'median ms':>12}{'ratio':>8}{'round range':>16}")
     for name, s in samples.items():
         # Each round's median against plain's median of the same round: drift between rounds cancels.
         ratios = [m / b for m, b in zip(round_medians[name], plain, strict=True)]
         ratio = statistics.median(ratios)
-        results[name] = {"median_ms": statistics.median(s) * 1e3, "ratio_vs_plain": ratio,
-                         "ratio_min": min(ratios), "ratio_max": max(ratios), "n": len(s)}
+        results[name] = {
+            "median_ms": statistics.median(s) * 1e3,
+            "ratio_vs_plain": ratio,
+            "ratio_min": min(ratios),
+            "ratio_max": max(ratios),
+            "n": len(s),
+        }
         print(f"{name:<32}{statistics.median(s) * 1e3:>12.2f}{ratio:>8.2f}{min(ratios):>8.2f}-{max(ratios):.2f}")
-    return {"benchmark": "guidance_overhead", "policy_type": policy_type, "model_size": size, "device": device,
-            "guidance_scale": w, "chunk_size": policy.config.chunk_size,
-            "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
-            "rounds": args.rounds, "results": results}
+    return {
+        "benchmark": "guidance_overhead",
+        "policy_type": policy_type,
+        "model_size": size,
+        "device": device,
+        "guidance_scale": w,
+        "chunk_size": policy.config.chunk_size,
+        "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
+        "rounds": args.rounds,
+        "results": results,
+    }
 
 
 def main() -> None:
@@ -202,16 +220,26 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=12, help="ABAB rounds the repeats are split into")
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--camera-res", type=int, default=None, help="camera pixels (default: model resolution)")
-    parser.add_argument("--chunk-size", type=int, default=None,
-                        help="actions per chunk (default: the policy's, 50; the tag_clutter recipe uses 10)")
-    parser.add_argument("--schedules", action="store_true",
-                        help="also time the second-half and middle guidance intervals (the results page's sweep)")
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        help="actions per chunk (default: the policy's, 50; the tag_clutter recipe uses 10)",
+    )
+    parser.add_argument(
+        "--schedules",
+        action="store_true",
+        help="also time the second-half and middle guidance intervals (the results page's sweep)",
+    )
     args = parser.parse_args()
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     info = machine()
     if device == "cpu" and info["load_avg_1min"] >= BUSY_LOAD:
-        print(f"warning: load average {info['load_avg_1min']:.2f} >= {BUSY_LOAD}: the machine is busy, and load "
-              "compresses the ratios; rerun on a quiet machine before quoting them.", file=sys.stderr)
+        print(
+            f"warning: load average {info['load_avg_1min']:.2f} >= {BUSY_LOAD}: the machine is busy, and load "
+            "compresses the ratios; rerun on a quiet machine before quoting them.",
+            file=sys.stderr,
+        )
     for policy_type in POLICY_TYPES if args.policy == "all" else (args.policy,):
         out = run_policy(policy_type, args, device)
         out["machine"] = {**info, "load_avg_1min_after": os.getloadavg()[0]}

@@ -84,17 +84,32 @@ def main() -> None:
             for case in (a, b):
                 times[case.__name__].append(time_case(case, n))
         own, shared = statistics.median(times[a.__name__]), statistics.median(times[b.__name__])
-        rows.append({"scenes": n, "own_s": round(own, 3), "shared_s": round(shared, 3), "ratio": round(own / shared, 2),
-                     "rounds": args.rounds})
+        rows.append(
+            {
+                "scenes": n,
+                "own_s": round(own, 3),
+                "shared_s": round(shared, 3),
+                "ratio": round(own / shared, 2),
+                "rounds": args.rounds,
+            }
+        )
     print(f"\n{'scenes':>6} | {'own context s':>13} | {'shared s':>8} | {'own / shared':>12}")
     for r in rows:
         print(f"{r['scenes']:>6} | {r['own_s']:>13.3f} | {r['shared_s']:>8.3f} | {r['ratio']:>11.2f}x")
-    out = {"benchmark": "render_contexts", "layout": {"blocks": LAYOUT[0], "zone": LAYOUT[1], "image_size": SIZE},
-           "rows": rows, "machine": {"load_avg_1min": load, "load_avg_1min_after": os.getloadavg()[0],
-                                     "cpu": cpu_model(), "platform": platform.platform(),
-                                     "mujoco_gl": os.environ.get("MUJOCO_GL")},
-           "versions": {"mujoco": version("mujoco"), "lerobot_policy_tag": version("lerobot_policy_tag")},
-           "git": git_state(REPO)}
+    out = {
+        "benchmark": "render_contexts",
+        "layout": {"blocks": LAYOUT[0], "zone": LAYOUT[1], "image_size": SIZE},
+        "rows": rows,
+        "machine": {
+            "load_avg_1min": load,
+            "load_avg_1min_after": os.getloadavg()[0],
+            "cpu": cpu_model(),
+            "platform": platform.platform(),
+            "mujoco_gl": os.environ.get("MUJOCO_GL"),
+        },
+        "versions": {"mujoco": version("mujoco"), "lerobot_policy_tag": version("lerobot_policy_tag")},
+        "git": git_state(REPO),
+    }
     print(json.dumps(out))
     if args.save:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)

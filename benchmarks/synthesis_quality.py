@@ -94,8 +94,10 @@ class RecordRecipe:
 
     def command(self) -> str:
         """The same recording as a ``lerobot-tag-record`` command line."""
-        return (f"lerobot-tag-record --env.task={self.task} --env.image_size={self.image_size} --stream_storage=image "
-                f"--num_episodes={self.episodes} --seed={self.seed} --root={self.root} --repo_id=local/{self.name}")
+        return (
+            f"lerobot-tag-record --env.task={self.task} --env.image_size={self.image_size} --stream_storage=image "
+            f"--num_episodes={self.episodes} --seed={self.seed} --root={self.root} --repo_id=local/{self.name}"
+        )
 
 
 @dataclass
@@ -187,15 +189,31 @@ def record_reference(recipe: RecordRecipe) -> Path:
     resume = (root / "meta" / "info.json").is_file()
     print(f"recording the benchmark's dataset ({recipe.command()})" + (" [resuming]" if resume else ""))
     t0 = time.perf_counter()
-    ds = record(RecordConfig(
-        env=TagClutterEnvConfig(task=recipe.task, image_size=recipe.image_size), root=str(root),
-        repo_id=f"local/{recipe.name}", num_episodes=recipe.episodes, seed=recipe.seed, stream_storage="image",
-        resume=resume, overwrite=root.exists() and not resume,
-    ))
+    ds = record(
+        RecordConfig(
+            env=TagClutterEnvConfig(task=recipe.task, image_size=recipe.image_size),
+            root=str(root),
+            repo_id=f"local/{recipe.name}",
+            num_episodes=recipe.episodes,
+            seed=recipe.seed,
+            stream_storage="image",
+            resume=resume,
+            overwrite=root.exists() and not resume,
+        )
+    )
     if ds.meta.total_episodes < recipe.episodes:
         sys.exit(f"the expert recorded only {ds.meta.total_episodes} of {recipe.episodes} episodes; rerun to resume.")
-    done.write_text(json.dumps({**asdict(recipe), "command": recipe.command(), **git_state(REPO),
-                                "record_seconds": round(time.perf_counter() - t0, 1)}, indent=2))
+    done.write_text(
+        json.dumps(
+            {
+                **asdict(recipe),
+                "command": recipe.command(),
+                **git_state(REPO),
+                "record_seconds": round(time.perf_counter() - t0, 1),
+            },
+            indent=2,
+        )
+    )
     return root
 
 
@@ -206,20 +224,31 @@ def load_reference(cfg: BenchConfig) -> tuple[object, list[Sample], dict]:
         from lerobot_tag.synthesis.toy_dataset import write_toy_dataset
 
         root = Path(tempfile.mkdtemp(prefix="tag_toy_")) / "toy"
-        write_toy_dataset(root, repo_id="local/toy_bench", num_episodes=cfg.max_episodes, num_frames=cfg.toy_frames,
-                          height=96, width=96, with_background=True)
+        write_toy_dataset(
+            root,
+            repo_id="local/toy_bench",
+            num_episodes=cfg.max_episodes,
+            num_frames=cfg.toy_frames,
+            height=96,
+            width=96,
+            with_background=True,
+        )
         cfg.dataset.root, cfg.dataset.repo_id = str(root), "local/toy_bench"
         source = {"kind": "toy", "episodes": cfg.max_episodes, "frames_per_episode": cfg.toy_frames}
     elif not cfg.dataset.root:
         cfg.dataset.root, cfg.dataset.repo_id = str(record_reference(cfg.record)), f"local/{cfg.record.name}"
-        source = {"kind": "recorded", "recipe": {**asdict(cfg.record), "command": cfg.record.command()},
-                  "recorded": json.loads(_recipe_file(cfg.record).read_text())}
+        source = {
+            "kind": "recorded",
+            "recipe": {**asdict(cfg.record), "command": cfg.record.command()},
+            "recorded": json.loads(_recipe_file(cfg.record).read_text()),
+        }
     else:
         source = {"kind": "given", "root": cfg.dataset.root}
     ds = episode_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
     feats = ds.meta.features
     cams = [naming.camera_key(c) for c in cfg.cameras.split(",") if c.strip()] or [
-        c for c in naming.model_camera_keys(ds.meta.camera_keys)
+        c
+        for c in naming.model_camera_keys(ds.meta.camera_keys)
         if naming.erased_key(c) in feats and naming.target_mask_key(c) in feats
     ]
     missing = [c for c in cams if naming.erased_key(c) not in feats or naming.target_mask_key(c) not in feats]
@@ -236,8 +265,9 @@ def load_reference(cfg: BenchConfig) -> tuple[object, list[Sample], dict]:
         for cam in cams:
             frames = episode_io.camera_frames(items, cam)
             erased = episode_io.camera_frames(items, naming.erased_key(cam))
-            mask = np.stack([mask_ops.from_mask_image(episode_io.to_uint8_hwc(it[naming.target_mask_key(cam)]))
-                             for it in items])
+            mask = np.stack(
+                [mask_ops.from_mask_image(episode_io.to_uint8_hwc(it[naming.target_mask_key(cam)])) for it in items]
+            )
             s = Sample(ep, cam, items[0]["task"], frames, erased, mask)
             if naming.background_key(cam) in feats:
                 s.background = episode_io.to_uint8_hwc(items[0][naming.background_key(cam)])
@@ -296,17 +326,26 @@ def bench_backends(cfg: BenchConfig, samples: list[Sample], stream: str = "erase
             out = frames if inpainter is None else inpainter.inpaint(frames, m)
             seconds += time.perf_counter() - t0
             frames_done += len(frames)
-            per_ep.append({"episode": s.episode, "camera": s.camera, "frames": len(frames),
-                           "mask_area": float(mask.mean()), **region_scores(out, ref, mask)})
+            per_ep.append(
+                {
+                    "episode": s.episode,
+                    "camera": s.camera,
+                    "frames": len(frames),
+                    "mask_area": float(mask.mean()),
+                    **region_scores(out, ref, mask),
+                }
+            )
         cams = sorted({r["camera"] for r in per_ep})
         by_camera = {naming.camera_name(c): pooled([r for r in per_ep if r["camera"] == c]) for c in cams}
-        rows.append({
-            "backend": name,
-            **pooled(per_ep),
-            "fps": frames_done / seconds if seconds > 0 and inpainter is not None else None,
-            "by_camera": by_camera if len(cams) > 1 else {},
-            "episodes": per_ep,
-        })
+        rows.append(
+            {
+                "backend": name,
+                **pooled(per_ep),
+                "fps": frames_done / seconds if seconds > 0 and inpainter is not None else None,
+                "by_camera": by_camera if len(cams) > 1 else {},
+                "episodes": per_ep,
+            }
+        )
     return rows
 
 
@@ -359,8 +398,7 @@ def bench_pipeline(cfg: BenchConfig, samples: list[Sample]) -> dict | None:
             "scores of the full pipeline are meaningless and are not reported"
         )
         out["episodes"] = [
-            {k: v for k, v in r.items() if k in ("episode", "camera", "frames", "kept", "attempts")}
-            for r in per_ep
+            {k: v for k, v in r.items() if k in ("episode", "camera", "frames", "kept", "attempts")} for r in per_ep
         ]
     else:
         out.update(pooled(kept) if kept else {})
@@ -380,7 +418,7 @@ def fmt(x, digits=2):
 STREAM_TITLES = {
     "erased": "`_erased`: every frame, the target inpainted, against the exact target-erased render",
     "background": "`_background`: frame 0 of each episode and camera, every movable object and the robot "
-                  "inpainted, against the exact background render",
+    "inpainted, against the exact background render",
 }
 
 
@@ -392,18 +430,24 @@ def table_lines(rows: list[dict], rate: str) -> list[str]:
             lines.append(f"| {r.get('backend', '-')} | skipped: {r['skipped']} | | | | |")
             continue
         label = "none (source frame)" if r["backend"] == "none" else r["backend"]
-        lines.append(f"| {label} | {fmt(r['psnr_inside'])} | {fmt(r['ssim_inside'], 3)} | {fmt(r['psnr_outside'])} "
-                     f"| {fmt(r['ssim_outside'], 3)} | {fmt(r['fps'], 0)} |")
+        lines.append(
+            f"| {label} | {fmt(r['psnr_inside'])} | {fmt(r['ssim_inside'], 3)} | {fmt(r['psnr_outside'])} "
+            f"| {fmt(r['ssim_outside'], 3)} | {fmt(r['fps'], 0)} |"
+        )
         for cam, c in r["by_camera"].items():
-            lines.append(f"| &nbsp;&nbsp;{cam} | {fmt(c['psnr_inside'])} | {fmt(c['ssim_inside'], 3)} | "
-                         f"{fmt(c['psnr_outside'])} | {fmt(c['ssim_outside'], 3)} | |")
+            lines.append(
+                f"| &nbsp;&nbsp;{cam} | {fmt(c['psnr_inside'])} | {fmt(c['ssim_inside'], 3)} | "
+                f"{fmt(c['psnr_outside'])} | {fmt(c['ssim_outside'], 3)} | |"
+            )
     return lines
 
 
 def print_tables(result: dict) -> None:
-    print(f"\nDataset: {result['dataset']}  ({result['samples']} episode-cameras, {result['frames']} frames, "
-          f"true masks dilated {result['dilation_kernel']}x{result['dilation_kernel']}); frame-weighted means of "
-          "per-episode scores, inside / outside the undilated true mask")
+    print(
+        f"\nDataset: {result['dataset']}  ({result['samples']} episode-cameras, {result['frames']} frames, "
+        f"true masks dilated {result['dilation_kernel']}x{result['dilation_kernel']}); frame-weighted means of "
+        "per-episode scores, inside / outside the undilated true mask"
+    )
     for stream in STREAMS:
         print(f"\n{STREAM_TITLES[stream]}")
         print("\n".join(table_lines(result["streams"][stream], "frames/s" if stream == "erased" else "images/s")))
@@ -412,8 +456,10 @@ def print_tables(result: dict) -> None:
         print("\nFull pipeline: not run (give --models.vlm, --models.detector and --models.tracker as local paths).")
         return
     print("\nFull pipeline (parse -> detect -> track -> inpaint(telea) -> verify), erased stream")
-    print("stage throughput (frames/s; parse: sampled frames, verify: checks/s): "
-          + ", ".join(f"{k} {v:.1f}" for k, v in p["stage_fps"].items()))
+    print(
+        "stage throughput (frames/s; parse: sampled frames, verify: checks/s): "
+        + ", ".join(f"{k} {v:.1f}" for k, v in p["stage_fps"].items())
+    )
     if "meaningless" in p:
         print(f"WARNING: {p['meaningless']}. Only the code path and its timing were exercised.")
         return
@@ -429,14 +475,19 @@ def docs_section(result: dict) -> str:
     prov, src = result["provenance"], result["source"]
     recipe = src.get("recipe", {})
     load = prov["load_average_start"][0]
-    quiet = (f"load average {load:.2f} at the start, a quiet machine" if load < 0.5 else
-             f"load average {load:.2f} at the start (other jobs were running): the images/s are not "
-             "quiet-machine figures; PSNR and SSIM do not depend on load")
+    quiet = (
+        f"load average {load:.2f} at the start, a quiet machine"
+        if load < 0.5
+        else f"load average {load:.2f} at the start (other jobs were running): the images/s are not "
+        "quiet-machine figures; PSNR and SSIM do not depend on load"
+    )
     what = f"`{result['dataset']}`"
     if recipe:
         size = f"{recipe['image_size']}x{recipe['image_size']}"
-        what = (f"{recipe['episodes']} `{recipe['task']}` episodes recorded by the benchmark ({size}, seed "
-                f"{recipe['seed']}: `{recipe['command']}`)")
+        what = (
+            f"{recipe['episodes']} `{recipe['task']}` episodes recorded by the benchmark ({size}, seed "
+            f"{recipe['seed']}: `{recipe['command']}`)"
+        )
     erased_frames = result["frames"]
     bg_images = sum(len(r["episodes"]) for r in result["streams"]["background"][:1] if "episodes" in r)
     lines = [
@@ -451,8 +502,12 @@ def docs_section(result: dict) -> str:
         "",
     ]
     for stream in STREAMS:
-        lines += [f"{STREAM_TITLES[stream]}:", "",
-                  *table_lines(result["streams"][stream], "frames/s" if stream == "erased" else "images/s"), ""]
+        lines += [
+            f"{STREAM_TITLES[stream]}:",
+            "",
+            *table_lines(result["streams"][stream], "frames/s" if stream == "erased" else "images/s"),
+            "",
+        ]
     lines.append(DOC_END)
     return "\n".join(lines)
 
@@ -464,7 +519,7 @@ def write_docs(result: dict, path: str | Path) -> None:
     start, end = text.find(DOC_BEGIN), text.find(DOC_END)
     if start < 0 or end < start:
         sys.exit(f"{path} has no '{DOC_BEGIN} ... {DOC_END}' section to regenerate.")
-    path.write_text(text[:start] + docs_section(result) + text[end + len(DOC_END):])
+    path.write_text(text[:start] + docs_section(result) + text[end + len(DOC_END) :])
     print(f"wrote the table of {path} from the JSON")
 
 
@@ -514,7 +569,10 @@ if __name__ == "__main__":
     if "-h" in sys.argv[1:] or "--help" in sys.argv[1:]:
         from lerobot_tag.synthesis.cli_help import format_help
 
-        print(format_help(BenchConfig, "benchmarks/synthesis_quality.py", sys.argv[1:],
-                          description=__doc__.split("\n\n")[0]))
+        print(
+            format_help(
+                BenchConfig, "benchmarks/synthesis_quality.py", sys.argv[1:], description=__doc__.split("\n\n")[0]
+            )
+        )
         sys.exit(0)
     main(draccus.parse(BenchConfig))

@@ -29,21 +29,36 @@ from pathlib import Path
 import torch
 
 # arm -> (dataset, counterfactual_prob); dataset -> how its erased stream is stored (None: absent)
-ARMS = {"pi0": ("cameras", 0.0), "tag_pi0": ("erased_sidecar", 0.1),
-        "tag_pi0 (image feature)": ("erased_image", 0.1), "tag_pi0 (video feature)": ("erased_video", 0.1)}
+ARMS = {
+    "pi0": ("cameras", 0.0),
+    "tag_pi0": ("erased_sidecar", 0.1),
+    "tag_pi0 (image feature)": ("erased_image", 0.1),
+    "tag_pi0 (video feature)": ("erased_video", 0.1),
+}
 STORAGE = {"cameras": None, "erased_sidecar": "sidecar", "erased_image": "image", "erased_video": "video"}
 
 
 def record(root: Path, storage: str | None, episodes: int) -> None:
     if (root / "meta" / "info.json").is_file():
         return
-    streams = [] if storage is None else [
-        "--env.erased=true", "--env.stream_cameras=[front]", f"--stream_storage={storage}"]
+    streams = (
+        [] if storage is None else ["--env.erased=true", "--env.stream_cameras=[front]", f"--stream_storage={storage}"]
+    )
     subprocess.run(
-        [str(Path(sys.executable).parent / "lerobot-tag-record"), "--env.task=reach", "--env.image_size=64",
-         "--counterfactual=false", *streams, f"--num_episodes={episodes}", f"--root={root}",
-         f"--repo_id=local/bench_{root.name}", "--seed=0"],
-        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            str(Path(sys.executable).parent / "lerobot-tag-record"),
+            "--env.task=reach",
+            "--env.image_size=64",
+            "--counterfactual=false",
+            *streams,
+            f"--num_episodes={episodes}",
+            f"--root={root}",
+            f"--repo_id=local/bench_{root.name}",
+            "--seed=0",
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
 
 
@@ -59,7 +74,11 @@ def make_training(root: Path, prob: float, batch_size: int):
     meta = LeRobotDatasetMetadata(f"local/bench_{root.name}", root=root)
     features = dataset_to_policy_features(meta.features)
     cfg = TAGPI0Config(
-        model_size="tiny", device="cpu", chunk_size=10, n_action_steps=5, counterfactual_prob=prob,
+        model_size="tiny",
+        device="cpu",
+        chunk_size=10,
+        n_action_steps=5,
+        counterfactual_prob=prob,
         input_features={k: f for k, f in features.items() if f.type is not FeatureType.ACTION},
         output_features={k: f for k, f in features.items() if f.type is FeatureType.ACTION},
     )
@@ -130,18 +149,34 @@ def main() -> None:
             print(f"round {r + 1}/{args.rounds} {name}: {runs[name][-1]:.2f} steps/s", flush=True)
     med = {name: statistics.median(v) for name, v in runs.items()}
     overhead = med["pi0"] / med["tag_pi0"] - 1.0
-    print(f"\n| arm | dataset | loading ms/sample | steps/s (median of {args.rounds} x {args.steps}) | "
-          "time per step vs pi0 |")
+    print(
+        f"\n| arm | dataset | loading ms/sample | steps/s (median of {args.rounds} x {args.steps}) | "
+        "time per step vs pi0 |"
+    )
     print("|---|---|---|---|---|")
     for name, (kind, prob) in ARMS.items():
-        print(f"| {name} (prob {prob:g}) | {kind} | {load_ms[kind]:.2f} | {med[name]:.2f} | "
-              f"{med['pi0'] / med[name]:.3f}x |")
+        print(
+            f"| {name} (prob {prob:g}) | {kind} | {load_ms[kind]:.2f} | {med[name]:.2f} | "
+            f"{med['pi0'] / med[name]:.3f}x |"
+        )
     features = {name: f"{100 * (med['pi0'] / med[name] - 1):+.1f}%" for name in ARMS if "feature" in name}
-    print(f"\noverhead of tag_pi0 training: {100 * overhead:+.1f}% (goal: under 5%); with the stream as a "
-          f"LeRobot feature: {features}")
-    print(json.dumps({"benchmark": "train_overhead", "batch_size": args.batch_size, "steps_per_s": runs,
-                      "median_steps_per_s": med, "loading_ms_per_sample": load_ms, "overhead": overhead,
-                      "threads": torch.get_num_threads()}))
+    print(
+        f"\noverhead of tag_pi0 training: {100 * overhead:+.1f}% (goal: under 5%); with the stream as a "
+        f"LeRobot feature: {features}"
+    )
+    print(
+        json.dumps(
+            {
+                "benchmark": "train_overhead",
+                "batch_size": args.batch_size,
+                "steps_per_s": runs,
+                "median_steps_per_s": med,
+                "loading_ms_per_sample": load_ms,
+                "overhead": overhead,
+                "threads": torch.get_num_threads(),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

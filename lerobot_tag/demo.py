@@ -54,20 +54,41 @@ def main(argv: list[str] | None = None) -> None:
             shutil.rmtree(data, ignore_errors=True)
             run(
                 # Only the stream training reads: every stored video is decoded for every sample.
-                [str(BIN / "lerobot-tag-record"), *env_opts, "--counterfactual=false", "--env.erased=true",
-                 "--env.stream_cameras=[front]", f"--num_episodes={args.episodes}", f"--root={data}",
-                 "--repo_id=local/tag_demo"],
+                [
+                    str(BIN / "lerobot-tag-record"),
+                    *env_opts,
+                    "--counterfactual=false",
+                    "--env.erased=true",
+                    "--env.stream_cameras=[front]",
+                    f"--num_episodes={args.episodes}",
+                    f"--root={data}",
+                    "--repo_id=local/tag_demo",
+                ],
                 out / "logs/record.log",
             )
         shutil.rmtree(out / "train", ignore_errors=True)
         run(
-            [str(BIN / "lerobot-train"), "--policy.type=tag_pi0", "--policy.model_size=tiny",
-             "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.chunk_size=10",
-             "--policy.n_action_steps=5", "--policy.scheduler_warmup_steps=100",
-             "--policy.optimizer_lr=3e-4", f"--policy.scheduler_decay_steps={args.steps}",
-             "--dataset.repo_id=local/tag_demo", f"--dataset.root={data}", f"--steps={args.steps}",
-             f"--batch_size={args.batch_size}", f"--save_freq={args.steps}", "--log_freq=50",
-             "--num_workers=1", "--wandb.enable=false", f"--output_dir={out / 'train'}"],
+            [
+                str(BIN / "lerobot-train"),
+                "--policy.type=tag_pi0",
+                "--policy.model_size=tiny",
+                "--policy.device=cpu",
+                "--policy.push_to_hub=false",
+                "--policy.chunk_size=10",
+                "--policy.n_action_steps=5",
+                "--policy.scheduler_warmup_steps=100",
+                "--policy.optimizer_lr=3e-4",
+                f"--policy.scheduler_decay_steps={args.steps}",
+                "--dataset.repo_id=local/tag_demo",
+                f"--dataset.root={data}",
+                f"--steps={args.steps}",
+                f"--batch_size={args.batch_size}",
+                f"--save_freq={args.steps}",
+                "--log_freq=50",
+                "--num_workers=1",
+                "--wandb.enable=false",
+                f"--output_dir={out / 'train'}",
+            ],
             out / "logs/train.log",
         )
 
@@ -79,14 +100,24 @@ def main(argv: list[str] | None = None) -> None:
             shutil.rmtree(eval_dir, ignore_errors=True)
             eval_dir.mkdir(parents=True)
             run(
-                [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
-                 f"--policy.guidance_scale={scale}", f"--policy.uncond_mode={args.uncond_mode}",
-                 "--env.type=tag_clutter", *env_opts, "--env.background=true", "--env.stream_cameras=[front]",
-                 f"--env.metrics_path={metrics}",
-                 f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={args.eval_episodes}",
-                 # one process: async envs spawn a renderer per env, far slower on a few cores
-                 "--eval.use_async_envs=false",
-                 f"--seed={args.seed}", f"--output_dir={eval_dir}"],
+                [
+                    str(BIN / "lerobot-eval"),
+                    f"--policy.path={ckpt}",
+                    "--policy.device=cpu",
+                    f"--policy.guidance_scale={scale}",
+                    f"--policy.uncond_mode={args.uncond_mode}",
+                    "--env.type=tag_clutter",
+                    *env_opts,
+                    "--env.background=true",
+                    "--env.stream_cameras=[front]",
+                    f"--env.metrics_path={metrics}",
+                    f"--eval.n_episodes={args.eval_episodes}",
+                    f"--eval.batch_size={args.eval_episodes}",
+                    # one process: async envs spawn a renderer per env, far slower on a few cores
+                    "--eval.use_async_envs=false",
+                    f"--seed={args.seed}",
+                    f"--output_dir={eval_dir}",
+                ],
                 out / f"logs/eval_w{scale:g}.log",
             )
         summary = summarize(str(metrics))
@@ -96,11 +127,15 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\ntag_pi0 on tag_clutter/{args.task} ({args.num_distractors} distractors), checkpoint {ckpt}")
     print(f"{'w':>6} {'success %':>10} {'wrong obj %':>12} {'near miss %':>12} {'process':>8} {'episodes':>9}")
     for r in rows:
-        print(f"{r['guidance_scale']:>6g} {r['pc_is_success']:>10.1f} {r['pc_wrong_object']:>12.1f} "
-              f"{r['pc_near_miss']:>12.1f} {r['avg_process_score']:>8.2f} {r['n_episodes']:>9d}")
+        print(
+            f"{r['guidance_scale']:>6g} {r['pc_is_success']:>10.1f} {r['pc_wrong_object']:>12.1f} "
+            f"{r['pc_near_miss']:>12.1f} {r['avg_process_score']:>8.2f} {r['n_episodes']:>9d}"
+        )
     if args.checkpoint is None:
-        print(f"(trained here for {args.steps} steps only; the tiny model needs ~7000 steps at batch 32 "
-              "to ground the instruction: pass --checkpoint to evaluate a trained one)")
+        print(
+            f"(trained here for {args.steps} steps only; the tiny model needs ~7000 steps at batch 32 "
+            "to ground the instruction: pass --checkpoint to evaluate a trained one)"
+        )
     if rows and rows[0]["video"]:
         print(f"rollout video: {rows[0]['video']}")
     (out / "demo_results.json").write_text(json.dumps(rows, indent=2))
@@ -119,8 +154,16 @@ def attention_figure(args: argparse.Namespace, ckpt: Path, path: Path) -> None:
     from .attention.episode import demo_attention
 
     guided = [float(s) for s in args.scales.split(",") if float(s) != 1.0]
-    demo_attention(ckpt, args.task, args.num_distractors, args.image_size, args.seed, guided[0] if guided else 1.25,
-                   args.uncond_mode, path)
+    demo_attention(
+        ckpt,
+        args.task,
+        args.num_distractors,
+        args.image_size,
+        args.seed,
+        guided[0] if guided else 1.25,
+        args.uncond_mode,
+        path,
+    )
     print(f"attention figure: {path}")
 
 

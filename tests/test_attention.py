@@ -251,23 +251,38 @@ def _scene(seed: int, target_weight: float) -> dict:
     m = np.ones(10)
     m[0] = target_weight
     m = m * np.random.default_rng(seed).uniform(0.9, 1.1, size=10)
-    return {"reset_seed": seed, "episode_seed": seed, "covered": {"target": [0], "distractors": [[1], [2]]},
-            "plain": {"map": m.tolist(), "all": {"target": float(m[0] / m.sum())}}}
+    return {
+        "reset_seed": seed,
+        "episode_seed": seed,
+        "covered": {"target": [0], "distractors": [[1], [2]]},
+        "plain": {"map": m.tolist(), "all": {"target": float(m[0] / m.sum())}},
+    }
 
 
 def _run(name: str, target_weight: float, seeds=range(30), cells=None):
-    return Run(Path("attention") / name, {"policy_type": "tag_pi0"},
-               {"d6": [_scene(s, target_weight) for s in seeds]}, cells=cells or {})
+    return Run(
+        Path("attention") / name,
+        {"policy_type": "tag_pi0"},
+        {"d6": [_scene(s, target_weight) for s in seeds]},
+        cells=cells or {},
+    )
 
 
 def test_the_recipes_are_compared_seed_by_seed_on_the_same_scenes_and_on_the_target_itself():
     """Swap runs that look twice as much at the target as uniform baselines: each seed's row and the pooled row show
     a larger share, and the target-over-distractor excess too; a seed with only one recipe is not paired."""
-    runs = [_run("prob0.1_seed1", 2.0), _run("prob0_seed1", 1.0), _run("prob0.1_seed2", 2.0),
-            _run("prob0_seed2_retrain", 1.0), _run("prob0.1_seed3", 2.0)]
+    runs = [
+        _run("prob0.1_seed1", 2.0),
+        _run("prob0_seed1", 1.0),
+        _run("prob0.1_seed2", 2.0),
+        _run("prob0_seed2_retrain", 1.0),
+        _run("prob0.1_seed3", 2.0),
+    ]
     pairs = recipe_pairs(runs)
     assert [(seed, swap.name, base.name) for seed, swap, base in pairs] == [
-        (1, "prob0.1_seed1", "prob0_seed1"), (2, "prob0.1_seed2", "prob0_seed2_retrain")]
+        (1, "prob0.1_seed1", "prob0_seed1"),
+        (2, "prob0.1_seed2", "prob0_seed2_retrain"),
+    ]
     rows = [[c.strip() for c in line.split("|")] for line in recipe_table(seed_differences(pairs))[2:]]
     assert [r[2] for r in rows] == ["1", "2", "all 2 (scene pairs pooled)"]
     assert [r[4] for r in rows] == ["prob0_seed1", "prob0_seed2_retrain", ""]
@@ -290,29 +305,46 @@ def test_every_run_says_whether_its_share_predicts_its_own_success():
     looking = [_scene(s, 3.0) for s in range(20)]
     scenes = looking + [_scene(s, 1.0) for s in range(20, 40)]
     episodes = {s["episode_seed"]: {"is_success": s["reset_seed"] < 20} for s in scenes}
-    joined = Run(Path("attention/prob0.1_seed1"), {"policy_type": "tag_pi0"}, {"d6": scenes},
-                 cells={"d6": {"w1": episodes}})
+    joined = Run(
+        Path("attention/prob0.1_seed1"), {"policy_type": "tag_pi0"}, {"d6": scenes}, cells={"d6": {"w1": episodes}}
+    )
     rows = runs_table(outcomes([joined, _run("prob0_seed1", 1.0)]))
     first, second = ([c.strip() for c in line.split("|")] for line in rows[2:])
     assert first[6] == "20 / 20" and first[7].startswith("1.000")
     assert second[6] == "not joined with cells"
     assert runs_verdict(outcomes([joined, _run("prob0_seed1", 1.0)])) == (
         "Does the share predict success? In 1 of 1 run-settings the AUC interval excludes 0.5 (uncorrected); "
-        "prob0.1_seed1 on `d6`: higher in successes.")
+        "prob0.1_seed1 on `d6`: higher in successes."
+    )
 
 
 def test_a_run_is_joined_only_with_cells_of_its_own_checkpoint(tmp_path):
     folder = tmp_path / "attention" / "prob0_seed2"
     (folder / "d6").mkdir(parents=True)
-    (folder / "run.json").write_text(json.dumps({"settings": ["d6"], "policy_sha256": "new", "guidance_scale": 1.25,
-                                                 "uncond_mode": "background", "experiment_run": "prob0_seed2"}))
+    (folder / "run.json").write_text(
+        json.dumps(
+            {
+                "settings": ["d6"],
+                "policy_sha256": "new",
+                "guidance_scale": 1.25,
+                "uncond_mode": "background",
+                "experiment_run": "prob0_seed2",
+            }
+        )
+    )
     (folder / "d6" / "seed7.json").write_text(json.dumps(_scene(7, 1.0)))
     cell = tmp_path / "results" / "prob0_seed2" / "d6" / "w1.json"
     cell.parent.mkdir(parents=True)
     # a retrained run's old cell, an unrecorded one, and one of this checkpoint
     for sha, joined in (("old", False), (None, False), ("new", True)):
-        cell.write_text(json.dumps({"provenance": {"checkpoint": {"sha256": sha}} if sha else {"status": "unrecorded"},
-                                    "episodes": [{"episode_seed": 7, "is_success": True}]}))
+        cell.write_text(
+            json.dumps(
+                {
+                    "provenance": {"checkpoint": {"sha256": sha}} if sha else {"status": "unrecorded"},
+                    "episodes": [{"episode_seed": 7, "is_success": True}],
+                }
+            )
+        )
         assert bool(load_run(folder, tmp_path / "results").cells) is joined
 
 
@@ -324,17 +356,45 @@ def test_the_results_page_summarises_the_attention_folders_its_config_names(tmp_
     results = tmp_path / "experiment" / "results"
     cell = results / "prob0.1_seed1" / "d6" / "w1.json"
     cell.parent.mkdir(parents=True)
-    cell.write_text(json.dumps({"run": "prob0.1_seed1", "counterfactual_prob": 0.1, "train_seed": 1,
-                                "setting": {"name": "d6"}, "guidance_scale": 1.0, "uncond_mode": None,
-                                "n_episodes": 2, "episodes": [
-                                    {"episode_seed": i, "instruction": "go to the red block", "steps": 20,
-                                     "is_success": i == 0, "wrong_object": False, "near_miss": False,
-                                     "process_score": 1.0} for i in range(2)]}))
+    cell.write_text(
+        json.dumps(
+            {
+                "run": "prob0.1_seed1",
+                "counterfactual_prob": 0.1,
+                "train_seed": 1,
+                "setting": {"name": "d6"},
+                "guidance_scale": 1.0,
+                "uncond_mode": None,
+                "n_episodes": 2,
+                "episodes": [
+                    {
+                        "episode_seed": i,
+                        "instruction": "go to the red block",
+                        "steps": 20,
+                        "is_success": i == 0,
+                        "wrong_object": False,
+                        "near_miss": False,
+                        "process_score": 1.0,
+                    }
+                    for i in range(2)
+                ],
+            }
+        )
+    )
     for name, weight in (("prob0.1_seed1", 2.0), ("prob0_seed1", 1.0)):
         folder = tmp_path / "attention" / name
         (folder / "d6").mkdir(parents=True)
-        (folder / "run.json").write_text(json.dumps({"settings": ["d6"], "policy_sha256": name, "guidance_scale": 1.25,
-                                                     "uncond_mode": "background", "policy_type": "tag_pi0"}))
+        (folder / "run.json").write_text(
+            json.dumps(
+                {
+                    "settings": ["d6"],
+                    "policy_sha256": name,
+                    "guidance_scale": 1.25,
+                    "uncond_mode": "background",
+                    "policy_type": "tag_pi0",
+                }
+            )
+        )
         for s in range(20):
             (folder / "d6" / f"seed{s}.json").write_text(json.dumps(_scene(s, weight)))
     config = tmp_path / "experiment" / "config.yaml"

@@ -47,12 +47,16 @@ def test_discovery_from_a_built_wheel(tmp_path):
     wheels, site = tmp_path / "wheels", tmp_path / "site"
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(REPO)],
-        check=True, capture_output=True, timeout=300,
+        check=True,
+        capture_output=True,
+        timeout=300,
     )
     (wheel,) = wheels.glob("lerobot_policy_tag-*.whl")
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
-        check=True, capture_output=True, timeout=300,
+        check=True,
+        capture_output=True,
+        timeout=300,
     )
     assert (site / "lerobot_policy_tag" / "__init__.py").is_file()
     module_file = run(DISCOVER, tmp_path, pythonpath=str(site))
@@ -80,7 +84,12 @@ def test_discover_packages_path_flag_loads_the_plugin(tmp_path):
         """
     )
     out = run(
-        code, tmp_path, "--policy.discover_packages_path=lerobot_tag", "--policy.type=tag_pi0",
-        "--policy.guidance_scale=1.5", "--policy.uncond_mode=black", "--policy.device=cpu",
+        code,
+        tmp_path,
+        "--policy.discover_packages_path=lerobot_tag",
+        "--policy.type=tag_pi0",
+        "--policy.guidance_scale=1.5",
+        "--policy.uncond_mode=black",
+        "--policy.device=cpu",
     )
     assert out == "TAGPI0Config 1.5 black"

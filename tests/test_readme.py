@@ -23,7 +23,7 @@ SCALE = {
 def usage_block() -> list[str]:
     """The commands of the first bash block under ``## Usage``, continuation lines joined."""
     text = (REPO / "README.md").read_text()
-    section = text[text.index("## Usage\n"):]
+    section = text[text.index("## Usage\n") :]
     block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
     lines = [re.sub(r"\s+#.*$", "", c).strip() for c in block.replace("\\\n", " ").splitlines()]  # comments
     return [c for c in lines if c and not c.startswith("#")]
@@ -51,8 +51,7 @@ def test_the_readme_usage_block_runs_as_written(tmp_path):
     script = tmp_path / "usage.sh"
     script.write_text("\n".join(["set -euo pipefail", *map(scaled, usage_block())]) + "\n")
     env = {k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"}
-    result = subprocess.run(["bash", str(script)], cwd=tmp_path, capture_output=True, text=True, env=env,
-                            timeout=1200)
+    result = subprocess.run(["bash", str(script)], cwd=tmp_path, capture_output=True, text=True, env=env, timeout=1200)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "--dataset.repo_id=local/tag_clutter_reach --dataset.root=" in result.stdout  # the recorder's hint
     for name in ("background", "black", "erase", "background_file"):

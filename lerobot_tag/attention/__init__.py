@@ -16,6 +16,15 @@ from .capture import ActionAttention, AttentionCapture, AttentionLayout, KeyLayo
 from .share import attention_share, chance, covered_patches, object_shares, patch_fractions
 
 __all__ = [
-    "ActionAttention", "AttentionCapture", "AttentionLayout", "KeyLayout", "attention_share", "capture_chunk",
-    "chance", "covered_patches", "layout_for", "object_shares", "patch_fractions",
+    "ActionAttention",
+    "AttentionCapture",
+    "AttentionLayout",
+    "KeyLayout",
+    "attention_share",
+    "capture_chunk",
+    "chance",
+    "covered_patches",
+    "layout_for",
+    "object_shares",
+    "patch_fractions",
 ]

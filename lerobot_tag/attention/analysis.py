@@ -28,14 +28,17 @@ def camera_maps(att: ActionAttention, weights: Tensor, camera: str, sample: int 
     return att.patches(weights[:, :, sample], camera).mean(dim=2)
 
 
-def summarize(maps: Tensor, weights: Tensor, att: ActionAttention, target: Tensor, distractors: list[Tensor],
-              sample: int = 0) -> dict:
+def summarize(
+    maps: Tensor, weights: Tensor, att: ActionAttention, target: Tensor, distractors: list[Tensor], sample: int = 0
+) -> dict:
     """Shares of one branch's maps (steps, layers, patches) and where its attention goes among the keys."""
+
     def shares(m: Tensor) -> dict:
         return object_shares(m, target, distractors)
 
-    mass = {naming.camera_name(k): float(weights[:, :, sample, :, s].sum(-1).mean())
-            for k, s in att.layout.cameras.items()}
+    mass = {
+        naming.camera_name(k): float(weights[:, :, sample, :, s].sum(-1).mean()) for k, s in att.layout.cameras.items()
+    }
     return {
         "all": shares(maps.mean(dim=(0, 1))),
         "step0": shares(maps[0].mean(dim=0)),
@@ -61,10 +64,14 @@ def uncond_image(policy, scene: Scene, uncond_mode: str, camera: str = "front") 
 
 def scene_images(policy, scene: Scene, uncond_mode: str, camera: str = "front") -> dict:
     """What the figures draw: the camera, its uncond image and the object masks."""
-    return {"image": scene.image, "uncond_image": uncond_image(policy, scene, uncond_mode, camera),
-            "target_mask": scene.target_mask,
-            "distractor_masks": np.stack(scene.distractor_masks) if scene.distractor_masks
-            else np.zeros((0, *scene.target_mask.shape), dtype=bool)}
+    return {
+        "image": scene.image,
+        "uncond_image": uncond_image(policy, scene, uncond_mode, camera),
+        "target_mask": scene.target_mask,
+        "distractor_masks": np.stack(scene.distractor_masks)
+        if scene.distractor_masks
+        else np.zeros((0, *scene.target_mask.shape), dtype=bool),
+    }
 
 
 def scene_noise(policy, seed: int) -> Tensor:
@@ -75,8 +82,12 @@ def scene_noise(policy, seed: int) -> Tensor:
 
 def stack_observations(observations: list[dict]) -> dict:
     """Raw observations of batch 1 as one batch: tensors concatenated, lists (the task) joined."""
-    return {k: torch.cat([o[k] for o in observations]) if torch.is_tensor(observations[0][k])
-            else [x for o in observations for x in o[k]] for k in observations[0]}
+    return {
+        k: torch.cat([o[k] for o in observations])
+        if torch.is_tensor(observations[0][k])
+        else [x for o in observations for x in o[k]]
+        for k in observations[0]
+    }
 
 
 def analyze_scenes(
@@ -119,25 +130,42 @@ def analyze_scenes(
         covered = covered_patches(layout.to_model_frame(policy, masks), grid, min_fraction)
         target, distractors = covered[0], list(covered[1:])
         out = {
-            "setting": scene.setting, "reset_seed": scene.reset_seed, "episode_seed": scene.episode_seed,
-            "instruction": scene.instruction, "distractor_names": scene.distractor_names,
-            "guidance_scale": guidance_scale, "uncond_mode": uncond_mode, "grid": list(grid),
+            "setting": scene.setting,
+            "reset_seed": scene.reset_seed,
+            "episode_seed": scene.episode_seed,
+            "instruction": scene.instruction,
+            "distractor_names": scene.distractor_names,
+            "guidance_scale": guidance_scale,
+            "uncond_mode": uncond_mode,
+            "grid": list(grid),
             "min_fraction": min_fraction,
-            "covered": {"target": target.nonzero().flatten().tolist(),
-                        "distractors": [d.nonzero().flatten().tolist() for d in distractors]},
+            "covered": {
+                "target": target.nonzero().flatten().tolist(),
+                "distractors": [d.nonzero().flatten().tolist() for d in distractors],
+            },
             "chance": {"target": chance(target), "distractors": [chance(d) for d in distractors]},
             "chunk_change": float(change[i]),  # L2 of guided - plain chunk (normalized action space, padded dims 0)
         }
         for branch in BRANCHES:
             w = weights[branch]
-            out[branch] = None if w is None else summarize(
-                camera_maps(atts[branch], w, camera, i), w, atts[branch], target, distractors, i)
+            out[branch] = (
+                None
+                if w is None
+                else summarize(camera_maps(atts[branch], w, camera, i), w, atts[branch], target, distractors, i)
+            )
         results.append(out)
     return results
 
 
-def analyze_scene(policy, preprocess: Callable[[dict], dict], scene: Scene, guidance_scale: float, uncond_mode: str,
-                  camera: str = "front", min_fraction: float = 0.0, noise_seed: int = 0) -> dict:
+def analyze_scene(
+    policy,
+    preprocess: Callable[[dict], dict],
+    scene: Scene,
+    guidance_scale: float,
+    uncond_mode: str,
+    camera: str = "front",
+    min_fraction: float = 0.0,
+    noise_seed: int = 0,
+) -> dict:
     """:func:`analyze_scenes` of one scene."""
-    return analyze_scenes(policy, preprocess, [scene], guidance_scale, uncond_mode, camera, min_fraction,
-                          noise_seed)[0]
+    return analyze_scenes(policy, preprocess, [scene], guidance_scale, uncond_mode, camera, min_fraction, noise_seed)[0]

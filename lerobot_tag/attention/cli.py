@@ -27,8 +27,16 @@ from ..atomic import write_atomic
 from .provenance import provenance
 
 # The settings that change a scene's numbers: a rerun into the same output_dir must keep them.
-IDENTITY = ("policy_sha256", "image_size", "camera", "guidance_scale", "uncond_mode", "noise_seed",
-            "patch_min_fraction", "num_inference_steps")
+IDENTITY = (
+    "policy_sha256",
+    "image_size",
+    "camera",
+    "guidance_scale",
+    "uncond_mode",
+    "noise_seed",
+    "patch_min_fraction",
+    "num_inference_steps",
+)
 
 
 @dataclass
@@ -68,7 +76,6 @@ class AttentionConfig:
     @property
     def scene_seeds(self) -> list[int]:
         return list(self.seeds) if self.seeds else list(range(self.first_seed, self.first_seed + self.num_scenes))
-
 
 
 def write_json(path: Path, obj) -> None:
@@ -121,13 +128,19 @@ def run_attention(cfg: AttentionConfig) -> Path:
     policy = policy_cls.from_pretrained(cfg.policy_path)
     policy.config.device = cfg.device
     policy.to(cfg.device).eval()
-    pre, _ = make_pre_post_processors(policy.config, pretrained_path=cfg.policy_path,
-                                      preprocessor_overrides={"device_processor": {"device": cfg.device}})
+    pre, _ = make_pre_post_processors(
+        policy.config,
+        pretrained_path=cfg.policy_path,
+        preprocessor_overrides={"device_processor": {"device": cfg.device}},
+    )
     out = Path(cfg.output_dir)
-    run = {**asdict(cfg), **provenance(Path(cfg.policy_path)),
-           "num_inference_steps": policy.model.tag_num_steps(), "policy_type": policy.name}
-    todo = {s: [seed for seed in cfg.scene_seeds if not (out / s / f"seed{seed}.json").is_file()]
-            for s in cfg.settings}
+    run = {
+        **asdict(cfg),
+        **provenance(Path(cfg.policy_path)),
+        "num_inference_steps": policy.model.tag_num_steps(),
+        "policy_type": policy.name,
+    }
+    todo = {s: [seed for seed in cfg.scene_seeds if not (out / s / f"seed{seed}.json").is_file()] for s in cfg.settings}
     _check_run(out, run, any(todo.values()))
     figures = set(cfg.scene_seeds[: cfg.num_figures])
     with tqdm(total=sum(map(len, todo.values())), desc="attention", unit="scene") as bar:
@@ -137,8 +150,16 @@ def run_attention(cfg: AttentionConfig) -> Path:
             with SceneMaker(setting, cfg.image_size, cfg.camera) as maker:
                 for start in range(0, len(seeds), cfg.batch_size):
                     scenes = [maker.scene(seed) for seed in seeds[start : start + cfg.batch_size]]
-                    results = analyze_scenes(policy, pre, scenes, cfg.guidance_scale, cfg.uncond_mode, cfg.camera,
-                                             cfg.patch_min_fraction, cfg.noise_seed)
+                    results = analyze_scenes(
+                        policy,
+                        pre,
+                        scenes,
+                        cfg.guidance_scale,
+                        cfg.uncond_mode,
+                        cfg.camera,
+                        cfg.patch_min_fraction,
+                        cfg.noise_seed,
+                    )
                     for scene, result in zip(scenes, results, strict=True):
                         images = scene_images(policy, scene, cfg.uncond_mode, cfg.camera)
                         _write_scene(out / setting, result, images, scene.reset_seed in figures, cfg.uncond_mode)
@@ -168,8 +189,9 @@ def _policy_class(policy_path: str):
 def attention_cli(cfg: AttentionConfig) -> None:
     out = run_attention(cfg)
     done = sum(len(list((out / s).glob("seed*.json"))) for s in cfg.settings)
-    print(f"attention of {cfg.policy_path}: {done} scenes in {out}\n"
-          f"report: python -m lerobot_tag.attention.report {out}")
+    print(
+        f"attention of {cfg.policy_path}: {done} scenes in {out}\nreport: python -m lerobot_tag.attention.report {out}"
+    )
 
 
 def main() -> None:

@@ -19,8 +19,9 @@ from .analysis import analyze_scene, scene_images
 from .scene import SceneMaker, project_to_pixels
 
 
-def rollout(policy, preprocess, postprocess, maker: SceneMaker, seed: int, guidance_scale: float,
-            torch_seed: int = 0) -> dict:
+def rollout(
+    policy, preprocess, postprocess, maker: SceneMaker, seed: int, guidance_scale: float, torch_seed: int = 0
+) -> dict:
     """The episode of reset ``seed`` at ``guidance_scale``: grip points (steps + 1, 3), success, wrong object."""
     env, cfg = maker.env, policy.config
     saved = cfg.guidance_scale
@@ -59,8 +60,16 @@ def one_torch_thread():
         torch.set_num_threads(saved)
 
 
-def demo_attention(policy_path: str | Path, task: str, num_distractors: int, image_size: int, seed: int,
-                   guidance_scale: float, uncond_mode: str, out_path: Path) -> Path:
+def demo_attention(
+    policy_path: str | Path,
+    task: str,
+    num_distractors: int,
+    image_size: int,
+    seed: int,
+    guidance_scale: float,
+    uncond_mode: str,
+    out_path: Path,
+) -> Path:
     """The demo's figure for reset ``seed``: camera, uncond image, cond and uncond attention of the first
     observation, and the guided and unguided end-effector paths over the camera image."""
     from lerobot.configs import PreTrainedConfig

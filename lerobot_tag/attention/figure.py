@@ -26,8 +26,13 @@ def _plt():
     return plt
 
 
-def draw_image(ax, image: np.ndarray, title: str, target_mask: np.ndarray | None = None,
-               distractor_masks: list[np.ndarray] | None = None) -> None:
+def draw_image(
+    ax,
+    image: np.ndarray,
+    title: str,
+    target_mask: np.ndarray | None = None,
+    distractor_masks: list[np.ndarray] | None = None,
+) -> None:
     ax.imshow(image, interpolation="nearest")
     for mask, color, style in ([(target_mask, TARGET_COLOR, "solid")] if target_mask is not None else []) + [
         (m, DISTRACTOR_COLOR, "dashed") for m in distractor_masks or []
@@ -44,15 +49,29 @@ def _normalized(patch_map) -> np.ndarray:
     return m / max(m.sum(), 1e-12)
 
 
-def draw_heatmap(ax, image: np.ndarray, patch_map: np.ndarray, grid: tuple[int, int], title: str,
-                 target_mask: np.ndarray | None = None, vmax: float | None = None) -> None:
+def draw_heatmap(
+    ax,
+    image: np.ndarray,
+    patch_map: np.ndarray,
+    grid: tuple[int, int],
+    title: str,
+    target_mask: np.ndarray | None = None,
+    vmax: float | None = None,
+) -> None:
     """``patch_map`` (patches,) row-major over ``grid``, over ``image`` (H, W, 3), as a distribution over
     the patches; ``vmax`` (default: its own maximum) lets the maps of one figure row share a scale."""
     h, w = image.shape[:2]
     m = _normalized(patch_map).reshape(grid)
     ax.imshow(image, interpolation="nearest")
-    ax.imshow(m, cmap="jet", alpha=0.5, vmin=0, vmax=vmax or m.max(), interpolation="nearest",
-              extent=(-0.5, w - 0.5, h - 0.5, -0.5))
+    ax.imshow(
+        m,
+        cmap="jet",
+        alpha=0.5,
+        vmin=0,
+        vmax=vmax or m.max(),
+        interpolation="nearest",
+        extent=(-0.5, w - 0.5, h - 0.5, -0.5),
+    )
     if target_mask is not None and target_mask.any():
         ax.contour(target_mask.astype(float), levels=[0.5], colors=TARGET_COLOR, linewidths=0.8)
     ax.set_title(title, fontsize=8)
@@ -70,19 +89,33 @@ def scene_row(axes, result: dict, images: dict, uncond_label: str = "uncond") ->
     grid = tuple(result["grid"])
     target = images["target_mask"]
     label = result.get("label") or f"{result['setting']} seed {result['reset_seed']}"
-    draw_image(axes[0], images["image"], f"{label}\n{result['instruction']}",
-               target, list(images["distractor_masks"]))
+    draw_image(axes[0], images["image"], f"{label}\n{result['instruction']}", target, list(images["distractor_masks"]))
     draw_image(axes[1], images["uncond_image"], f"uncond image\n({uncond_label})")
     branches = [b for b in ("plain", "cond", "uncond") if result.get(b)]
     vmax = max(_normalized(result[b]["map"]).max() for b in branches)  # one scale per row
     w = result["guidance_scale"]
-    draw_heatmap(axes[2], images["image"], result["plain"]["map"], grid, share_title("w = 1", result["plain"]), target,
-                 vmax)
-    draw_heatmap(axes[3], images["image"], result["cond"]["map"], grid, share_title(f"w = {w:g}, cond", result["cond"]),
-                 target, vmax)
+    draw_heatmap(
+        axes[2], images["image"], result["plain"]["map"], grid, share_title("w = 1", result["plain"]), target, vmax
+    )
+    draw_heatmap(
+        axes[3],
+        images["image"],
+        result["cond"]["map"],
+        grid,
+        share_title(f"w = {w:g}, cond", result["cond"]),
+        target,
+        vmax,
+    )
     if result.get("uncond"):
-        draw_heatmap(axes[4], images["uncond_image"], result["uncond"]["map"], grid,
-                     share_title(f"w = {w:g}, uncond", result["uncond"]), target, vmax)
+        draw_heatmap(
+            axes[4],
+            images["uncond_image"],
+            result["uncond"]["map"],
+            grid,
+            share_title(f"w = {w:g}, uncond", result["uncond"]),
+            target,
+            vmax,
+        )
     else:
         axes[4].set_axis_off()
 
@@ -99,8 +132,9 @@ def scenes_figure(rows: list[tuple[dict, dict]], path: Path, title: str = "", un
     return path
 
 
-def demo_figure(result: dict, images: dict, trajectories: dict[str, np.ndarray], path: Path,
-                uncond_label: str = "background") -> Path:
+def demo_figure(
+    result: dict, images: dict, trajectories: dict[str, np.ndarray], path: Path, uncond_label: str = "background"
+) -> Path:
     """The demo's figure: camera, uncond image, cond and uncond attention of the first observation, and
     the end effector's image-plane path of one episode per guidance scale drawn over the camera image."""
     plt = _plt()
@@ -108,14 +142,33 @@ def demo_figure(result: dict, images: dict, trajectories: dict[str, np.ndarray],
     grid = tuple(result["grid"])
     target = images["target_mask"]
     w = result["guidance_scale"]
-    draw_image(axes[0], images["image"], f"camera (seed {result['reset_seed']})\n{result['instruction']}",
-               target, list(images["distractor_masks"]))
+    draw_image(
+        axes[0],
+        images["image"],
+        f"camera (seed {result['reset_seed']})\n{result['instruction']}",
+        target,
+        list(images["distractor_masks"]),
+    )
     draw_image(axes[1], images["uncond_image"], f"uncond image\n({uncond_label})")
     vmax = max(_normalized(result[b]["map"]).max() for b in ("cond", "uncond"))
-    draw_heatmap(axes[2], images["image"], result["cond"]["map"], grid,
-                 share_title(f"cond attention, w = {w:g}", result["cond"]), target, vmax)
-    draw_heatmap(axes[3], images["uncond_image"], result["uncond"]["map"], grid,
-                 share_title("uncond attention", result["uncond"]), target, vmax)
+    draw_heatmap(
+        axes[2],
+        images["image"],
+        result["cond"]["map"],
+        grid,
+        share_title(f"cond attention, w = {w:g}", result["cond"]),
+        target,
+        vmax,
+    )
+    draw_heatmap(
+        axes[3],
+        images["uncond_image"],
+        result["uncond"]["map"],
+        grid,
+        share_title("uncond attention", result["uncond"]),
+        target,
+        vmax,
+    )
     draw_image(axes[4], images["image"], "end-effector path", target)
     h, wd = images["image"].shape[:2]
     # The first path wide and solid, the next ones narrow and dashed on top: identical paths stay visible.

@@ -37,11 +37,16 @@ def recipe_pairs(runs: list[Run]) -> list[tuple[int, Run, Run]]:
             continue
         key = (t.policy_type, t.seed, t.counterfactual_prob > 0)
         if key in by:
-            raise ValueError(f"{by[key].path} and {run.path} both measure {t.name} ({t.policy_type}); a run has one "
-                             "checkpoint: remove the folder of the checkpoint that is no longer the run's.")
+            raise ValueError(
+                f"{by[key].path} and {run.path} both measure {t.name} ({t.policy_type}); a run has one "
+                "checkpoint: remove the folder of the checkpoint that is no longer the run's."
+            )
         by[key] = run
-    return [(seed, by[(ptype, seed, True)], base) for (ptype, seed, swap), base in sorted(by.items())
-            if not swap and (ptype, seed, True) in by]
+    return [
+        (seed, by[(ptype, seed, True)], base)
+        for (ptype, seed, swap), base in sorted(by.items())
+        if not swap and (ptype, seed, True) in by
+    ]
 
 
 def _paired_scenes(a: Run, b: Run, setting: str) -> tuple[list[dict], list[dict]]:
@@ -81,29 +86,38 @@ def seed_differences(pairs: list[tuple[int, Run, Run]]) -> dict[str, list[SeedDi
                 continue
             sa, sb = scene_values(a, "plain"), scene_values(b, "plain")
             specific = _specific(a) - _specific(b)
-            out.setdefault(setting, []).append(SeedDifference(seed, swap, base, sa, sb, paired_difference(sa, sb),
-                                                              specific, paired_difference(specific, 0)))
+            out.setdefault(setting, []).append(
+                SeedDifference(
+                    seed, swap, base, sa, sb, paired_difference(sa, sb), specific, paired_difference(specific, 0)
+                )
+            )
     return out
 
 
 def recipe_table(diffs: dict[str, list[SeedDifference]]) -> list[str]:
-    lines = ["| setting | training seed | swap run | baseline run | plain target share, swap [95% CI] | baseline "
-             "[95% CI] | swap - baseline [95% CI] | Wilcoxon p | on the target itself: swap - baseline [95% CI] | "
-             "scenes |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| setting | training seed | swap run | baseline run | plain target share, swap [95% CI] | baseline "
+        "[95% CI] | swap - baseline [95% CI] | Wilcoxon p | on the target itself: swap - baseline [95% CI] | "
+        "scenes |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for setting, rows in diffs.items():
         for d in rows:
             share, spec = d.share, d.on_target
-            lines.append(f"| {setting} | {d.seed} | {d.swap.name} | {d.base.name} | "
-                         f"{fmt_ci(*bootstrap_mean(d.swap_shares))} | {fmt_ci(*bootstrap_mean(d.base_shares))} | "
-                         f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
-                         f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |")
+            lines.append(
+                f"| {setting} | {d.seed} | {d.swap.name} | {d.base.name} | "
+                f"{fmt_ci(*bootstrap_mean(d.swap_shares))} | {fmt_ci(*bootstrap_mean(d.base_shares))} | "
+                f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
+                f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |"
+            )
         if len(rows) > 1:
             share = paired_difference(np.concatenate([d.swap_shares - d.base_shares for d in rows]), 0)
             spec = paired_difference(np.concatenate([d.specific for d in rows]), 0)
-            lines.append(f"| {setting} | all {len(rows)} (scene pairs pooled) | | | | | "
-                         f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
-                         f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |")
+            lines.append(
+                f"| {setting} | all {len(rows)} (scene pairs pooled) | | | | | "
+                f"{fmt_ci(share.mean, share.low, share.high)} | {fmt_p(share.p)} | "
+                f"{fmt_ci(spec.mean, spec.low, spec.high)} | {share.n} |"
+            )
     return lines
 
 
@@ -112,15 +126,20 @@ def recipe_verdict(diffs: dict[str, list[SeedDifference]], n: int) -> list[str]:
     out = []
     for setting, rows in diffs.items():
         up, down = sum(d.share.low > 0 for d in rows), sum(d.share.high < 0 for d in rows)
-        out.append(f"`{setting}`, {_seeds(len(rows))}: the swap's run has the larger plain target share in {up}, the "
-                   f"smaller in {down}, no clear difference in {len(rows) - up - down}.")
-    return [" ".join(out), "",
-            "Each seed's row compares two checkpoints on the same scenes. A pooled row treats the checkpoint pairs as "
-            "fixed: it says what these checkpoints do, not yet what the recipe does over training seeds. For that the "
-            f"seeds' directions count, and with {_seeds(n)} a two-sided sign test over seeds gives at best "
-            f"p = {min(1.0, 2 * 0.5 ** n):.2g} (6 seeds that agree are needed for p < 0.05). *On the target itself* is "
-            "the target's excess over chance minus a distractor's, so a recipe that draws attention onto every block "
-            "does not count as looking at the target."]
+        out.append(
+            f"`{setting}`, {_seeds(len(rows))}: the swap's run has the larger plain target share in {up}, the "
+            f"smaller in {down}, no clear difference in {len(rows) - up - down}."
+        )
+    return [
+        " ".join(out),
+        "",
+        "Each seed's row compares two checkpoints on the same scenes. A pooled row treats the checkpoint pairs as "
+        "fixed: it says what these checkpoints do, not yet what the recipe does over training seeds. For that the "
+        f"seeds' directions count, and with {_seeds(n)} a two-sided sign test over seeds gives at best "
+        f"p = {min(1.0, 2 * 0.5**n):.2g} (6 seeds that agree are needed for p < 0.05). *On the target itself* is "
+        "the target's excess over chance minus a distractor's, so a recipe that draws attention onto every block "
+        "does not count as looking at the target.",
+    ]
 
 
 def recipe_section(pairs: list[tuple[int, Run, Run]]) -> list[str]:
@@ -137,26 +156,37 @@ def outcomes(runs: list[Run]) -> list[tuple[Run, str, list[dict], Groups | None]
     """(run, setting, scenes, its plain target share in successful w = 1 episodes against failed ones) for every
     run-setting; None where the run is not joined with cells of its checkpoint. Computed once for the table and
     its verdict."""
-    return [(run, setting, scenes, _outcome(run, setting, scenes))
-            for run in runs for setting, scenes in run.scenes.items()]
+    return [
+        (run, setting, scenes, _outcome(run, setting, scenes)) for run in runs for setting, scenes in run.scenes.items()
+    ]
 
 
 def runs_table(rows: list[tuple[Run, str, list[dict], Groups | None]]) -> list[str]:
     """Every run's plain target share, its excess on the target over a distractor's, and whether the share predicts
     the run's own w = 1 episodes' success (joined by episode seed with its experiment cells)."""
-    lines = ["| setting | run | counterfactual_prob | plain target share [95% CI] | target excess - distractor "
-             "excess [95% CI] (p) | w = 1 success / failure | AUC of the share for success [95% CI] | "
-             "Mann-Whitney p | scenes |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| setting | run | counterfactual_prob | plain target share [95% CI] | target excess - distractor "
+        "excess [95% CI] (p) | w = 1 success / failure | AUC of the share for success [95% CI] | "
+        "Mann-Whitney p | scenes |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for run, setting, scenes, g in rows:
         t = training_run(run)
         spec = paired_difference(*excesses(scenes, "plain"))
-        row = (f"| {setting} | {run.name} | {'' if t is None else f'{t.counterfactual_prob:g}'} | "
-               f"{fmt_ci(*bootstrap_mean(scene_values(scenes, 'plain')))} | "
-               f"{fmt_ci(spec.mean, spec.low, spec.high)} ({fmt_p(spec.p)}) | ")
-        lines.append(row + ("not joined with cells | | | " if g is None else
-                            f"{g.n_yes} / {g.n_no} | {fmt_ci(g.auc, g.auc_low, g.auc_high)} | {fmt_p(g.p)} | ")
-                     + f"{len(scenes)} |")
+        row = (
+            f"| {setting} | {run.name} | {'' if t is None else f'{t.counterfactual_prob:g}'} | "
+            f"{fmt_ci(*bootstrap_mean(scene_values(scenes, 'plain')))} | "
+            f"{fmt_ci(spec.mean, spec.low, spec.high)} ({fmt_p(spec.p)}) | "
+        )
+        lines.append(
+            row
+            + (
+                "not joined with cells | | | "
+                if g is None
+                else f"{g.n_yes} / {g.n_no} | {fmt_ci(g.auc, g.auc_low, g.auc_high)} | {fmt_p(g.p)} | "
+            )
+            + f"{len(scenes)} |"
+        )
     return lines
 
 
@@ -176,20 +206,27 @@ def runs_verdict(rows: list[tuple[Run, str, list[dict], Groups | None]]) -> str:
     if not tested:
         return "No run is joined with its cells, so no share is compared with success."
     clear = [(name, setting, g) for name, setting, g in tested if g.auc_low > 0.5 or g.auc_high < 0.5]
-    found = "".join(f"; {name} on `{setting}`: higher in {'successes' if g.auc > 0.5 else 'failures'}"
-                    for name, setting, g in clear)
-    return (f"Does the share predict success? In {len(clear)} of {len(tested)} run-settings the AUC interval "
-            f"excludes 0.5 (uncorrected){found}.")
+    found = "".join(
+        f"; {name} on `{setting}`: higher in {'successes' if g.auc > 0.5 else 'failures'}" for name, setting, g in clear
+    )
+    return (
+        f"Does the share predict success? In {len(clear)} of {len(tested)} run-settings the AUC interval "
+        f"excludes 0.5 (uncorrected){found}."
+    )
 
 
 def results_section(runs: list[Run], page: str) -> list[str]:
     """The experiment page's summary of the attention page (``page``, a link): the recipes compared seed by seed, and
     whether the share predicts success."""
     pairs = recipe_pairs(runs)
-    lines = ["## Where the action tokens look", "",
-             "The target attention share: the part of the action tokens' attention on the guided camera's patches that "
-             "falls on the target's (the env's exact mask), in the plain chunk of each scene's first observation, "
-             "averaged over Euler steps and layers; one folder per run with a checkpoint, on the first evaluation "
-             f"scenes of each setting. Per layer, the guided branches, figures and provenance: [{page}]({page}).", ""]
+    lines = [
+        "## Where the action tokens look",
+        "",
+        "The target attention share: the part of the action tokens' attention on the guided camera's patches that "
+        "falls on the target's (the env's exact mask), in the plain chunk of each scene's first observation, "
+        "averaged over Euler steps and layers; one folder per run with a checkpoint, on the first evaluation "
+        f"scenes of each setting. Per layer, the guided branches, figures and provenance: [{page}]({page}).",
+        "",
+    ]
     lines += recipe_section(pairs) if pairs else ["No training seed has an attention run of both recipes yet.", ""]
     return lines + [runs_verdict(outcomes(runs)), ""]

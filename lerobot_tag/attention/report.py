@@ -31,10 +31,12 @@ BRANCH_LABELS = {"plain": "w = 1 (plain)", "cond": "guided, cond (real image)", 
 
 
 def shares_table(run: Run) -> list[str]:
-    lines = ["| setting | branch | target share [95% CI] | chance | target - chance [95% CI] | distractor - chance "
-             "[95% CI] | top distractor share [95% CI] | target above every distractor % [95% CI] (no preference) | "
-             "camera's part of all attention | scenes |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| setting | branch | target share [95% CI] | chance | target - chance [95% CI] | distractor - chance "
+        "[95% CI] | top distractor share [95% CI] | target above every distractor % [95% CI] (no preference) | "
+        "camera's part of all attention | scenes |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for setting, scenes in run.scenes.items():
         n_d = len(scenes[0]["distractor_names"])
         for branch in ("plain", "cond", "uncond"):
@@ -48,16 +50,19 @@ def shares_table(run: Run) -> list[str]:
                 f"{chance_shares(scenes).mean():.3f} | {fmt_ci(*bootstrap_mean(t_ex))} | "
                 f"{fmt_ci(*bootstrap_mean(d_ex))} | "
                 f"{fmt_ci(*bootstrap_mean(top))} | {100 * above / len(scenes):.0f} [{100 * lo:.0f}, {100 * hi:.0f}] "
-                f"({100 / (n_d + 1):.0f}) | {mass:.3f} | {len(scenes)} |")
+                f"({100 / (n_d + 1):.0f}) | {mass:.3f} | {len(scenes)} |"
+            )
     return lines
 
 
 def layers_table(run: Run) -> list[str]:
     """Per expert layer: the plain chunk's excess attention on the target and on a distractor, their
     difference (is it the target, or any block?), and the real image against the uncond image."""
-    lines = ["| setting | expert layer | target - chance [95% CI] | distractor - chance [95% CI] | target excess - "
-             "distractor excess [95% CI] | Wilcoxon p | target share, cond - uncond [95% CI] |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| setting | expert layer | target - chance [95% CI] | distractor - chance [95% CI] | target excess - "
+        "distractor excess [95% CI] | Wilcoxon p | target share, cond - uncond [95% CI] |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for setting, scenes in run.scenes.items():
         layers = len(scenes[0]["plain"]["map_per_layer"])
         for layer in [*range(layers), None]:
@@ -65,18 +70,24 @@ def layers_table(run: Run) -> list[str]:
             spec = paired_difference(t_ex, d_ex)
             cond, uncond = excesses(scenes, "cond", layer)[0], excesses(scenes, "uncond", layer)[0]
             cu = paired_difference(cond, uncond)  # the chance term cancels
-            lines.append(f"| {setting} | {'all' if layer is None else layer} | {fmt_ci(*bootstrap_mean(t_ex))} | "
-                         f"{fmt_ci(*bootstrap_mean(d_ex))} | {fmt_ci(spec.mean, spec.low, spec.high)} | "
-                         f"{fmt_p(spec.p)} | {fmt_ci(cu.mean, cu.low, cu.high)} |")
+            lines.append(
+                f"| {setting} | {'all' if layer is None else layer} | {fmt_ci(*bootstrap_mean(t_ex))} | "
+                f"{fmt_ci(*bootstrap_mean(d_ex))} | {fmt_ci(spec.mean, spec.low, spec.high)} | "
+                f"{fmt_p(spec.p)} | {fmt_ci(cu.mean, cu.low, cu.high)} |"
+            )
     return lines
 
 
 def differences_table(run: Run) -> list[str]:
     w = run.config["guidance_scale"]
-    pairs = [("cond", "plain", f"guided cond - plain (what w = {w:g} does to the cond branch's attention)"),
-             ("cond", "uncond", "cond - uncond (real image against uncond image, same guided chunk)")]
-    lines = ["| setting | difference of the target share | mean [95% CI] | Wilcoxon p | scenes |",
-             "|---|---|---|---|---|"]
+    pairs = [
+        ("cond", "plain", f"guided cond - plain (what w = {w:g} does to the cond branch's attention)"),
+        ("cond", "uncond", "cond - uncond (real image against uncond image, same guided chunk)"),
+    ]
+    lines = [
+        "| setting | difference of the target share | mean [95% CI] | Wilcoxon p | scenes |",
+        "|---|---|---|---|---|",
+    ]
     for setting, scenes in run.scenes.items():
         for a, b, label in pairs:
             d = paired_difference(scene_values(scenes, a), scene_values(scenes, b))
@@ -95,8 +106,10 @@ def outcome_rows(run: Run) -> list[tuple[str, str, str, str, object, int]]:
             matched = [(s, episodes[s["episode_seed"]]) for s in scenes if s["episode_seed"] in episodes]
             ok = np.array([e["is_success"] for _, e in matched], dtype=bool)
             ms = [s for s, _ in matched]
-            metrics = (("target share", scene_values(ms, branch)),
-                       ("target - top distractor", target_margin(ms, branch)))
+            metrics = (
+                ("target share", scene_values(ms, branch)),
+                ("target - top distractor", target_margin(ms, branch)),
+            )
             for metric, v in metrics:
                 rows.append((setting, cell, branch, metric, compare_groups(v[ok], v[~ok]), len(matched)))
     return rows
@@ -104,8 +117,10 @@ def outcome_rows(run: Run) -> list[tuple[str, str, str, str, object, int]]:
 
 def layer_outcome_table(run: Run) -> list[str]:
     """Exploratory: the plain target share of each expert layer against the w = 1 episode's success."""
-    lines = ["| setting | expert layer | success / failure | AUC of the target share [95% CI] | Mann-Whitney p |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| setting | expert layer | success / failure | AUC of the target share [95% CI] | Mann-Whitney p |",
+        "|---|---|---|---|---|",
+    ]
     for setting, scenes in run.scenes.items():
         episodes = run.cells.get(setting, {}).get("w1")
         if not episodes:
@@ -116,38 +131,52 @@ def layer_outcome_table(run: Run) -> list[str]:
             share = np.array([excess(s, "plain", layer)[0] + s["chance"]["target"] for s, _ in matched])
             g = compare_groups(share[ok], share[~ok])
             if g is not None:
-                lines.append(f"| {setting} | {layer} | {g.n_yes} / {g.n_no} | {fmt_ci(g.auc, g.auc_low, g.auc_high)} "
-                             f"| {fmt_p(g.p)} |")
+                lines.append(
+                    f"| {setting} | {layer} | {g.n_yes} / {g.n_no} | {fmt_ci(g.auc, g.auc_low, g.auc_high)} "
+                    f"| {fmt_p(g.p)} |"
+                )
     return lines
 
 
 def outcome_table(rows) -> list[str]:
-    lines = ["| setting | cell (share of) | value | episodes success / failure | mean in successes | "
-             "mean in failures | difference [95% CI] | AUC [95% CI] | Mann-Whitney p |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| setting | cell (share of) | value | episodes success / failure | mean in successes | "
+        "mean in failures | difference [95% CI] | AUC [95% CI] | Mann-Whitney p |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for setting, cell, branch, metric, g, n in rows:
         if g is None:
             lines.append(f"| {setting} | {cell} ({branch}) | {metric} | {n} matched, one outcome only | | | | | |")
             continue
-        lines.append(f"| {setting} | {cell} ({branch}) | {metric} | {g.n_yes} / {g.n_no} | {g.mean_yes:.3f} | "
-                     f"{g.mean_no:.3f} | {fmt_ci(g.diff, g.diff_low, g.diff_high)} | "
-                     f"{fmt_ci(g.auc, g.auc_low, g.auc_high)} | {fmt_p(g.p)} |")
+        lines.append(
+            f"| {setting} | {cell} ({branch}) | {metric} | {g.n_yes} / {g.n_no} | {g.mean_yes:.3f} | "
+            f"{g.mean_no:.3f} | {fmt_ci(g.diff, g.diff_low, g.diff_high)} | "
+            f"{fmt_ci(g.auc, g.auc_low, g.auc_high)} | {fmt_p(g.p)} |"
+        )
     return lines
 
 
 def outcome_verdict(rows) -> str:
     tested = [(s, c, m, g) for s, c, _, m, g, _ in rows if g is not None]
     if not tested:
-        return ("No cell of this run records per-episode outcomes for these seeds, so the share is not joined with "
-                "success.")
+        return (
+            "No cell of this run records per-episode outcomes for these seeds, so the share is not joined with success."
+        )
     clear = [(s, c, m, g) for s, c, m, g in tested if g.auc_low > 0.5 or g.auc_high < 0.5]
     if not clear:
-        return (f"None of the {len(tested)} comparisons separates successful from failed episodes: every AUC interval "
-                "contains 0.5.")
-    found = "; ".join(f"`{s}` {c}, {m}: higher in {'successes' if g.auc > 0.5 else 'failures'} (AUC {g.auc:.3f} "
-                      f"[{g.auc_low:.3f}, {g.auc_high:.3f}])" for s, c, m, g in clear)
-    return (f"{len(clear)} of {len(tested)} comparisons have an AUC interval that excludes 0.5 (uncorrected for the "
-            f"{len(tested)} comparisons): {found}; the others contain it.")
+        return (
+            f"None of the {len(tested)} comparisons separates successful from failed episodes: every AUC interval "
+            "contains 0.5."
+        )
+    found = "; ".join(
+        f"`{s}` {c}, {m}: higher in {'successes' if g.auc > 0.5 else 'failures'} (AUC {g.auc:.3f} "
+        f"[{g.auc_low:.3f}, {g.auc_high:.3f}])"
+        for s, c, m, g in clear
+    )
+    return (
+        f"{len(clear)} of {len(tested)} comparisons have an AUC interval that excludes 0.5 (uncorrected for the "
+        f"{len(tested)} comparisons): {found}; the others contain it."
+    )
 
 
 COMPARE = {"above": "larger than", "below": "smaller than", "indistinguishable from": "indistinguishable from"}
@@ -155,6 +184,7 @@ COMPARE = {"above": "larger than", "below": "smaller than", "indistinguishable f
 
 def chance_verdict(run: Run) -> str:
     """What the plain chunk's attention does with the target, in words computed from the intervals."""
+
     def where(mean: float, low: float, high: float) -> str:
         return "above" if low > 0 else ("below" if high < 0 else "indistinguishable from")
 
@@ -169,10 +199,17 @@ def chance_verdict(run: Run) -> str:
         parts.append(
             f"`{setting}`: over all layers the target share is {where(*bootstrap_mean(t_ex))} chance, and the "
             f"target's excess over chance is {COMPARE[where(spec.mean, spec.low, spec.high)]} a distractor's"
-            + (f"; it exceeds a distractor's in layer{'s' if len(specific) > 1 else ''} {', '.join(specific)}"
-               if specific else "; in no single layer does it exceed a distractor's")
-            + (f" and falls short of it in layer{'s' if len(against) > 1 else ''} {', '.join(against)}"
-               if against else ""))
+            + (
+                f"; it exceeds a distractor's in layer{'s' if len(specific) > 1 else ''} {', '.join(specific)}"
+                if specific
+                else "; in no single layer does it exceed a distractor's"
+            )
+            + (
+                f" and falls short of it in layer{'s' if len(against) > 1 else ''} {', '.join(against)}"
+                if against
+                else ""
+            )
+        )
     return "At w = 1, " + ". ".join(parts) + "."
 
 
@@ -186,8 +223,14 @@ def example_rows(run: Run) -> list[tuple[dict, dict]]:
         for want in (True, False):
             hit = next((s for s in scenes if episodes.get(s["episode_seed"], {}).get("is_success") is want), None)
             if hit is not None:
-                picked.append((hit, "success" if want else
-                               ("wrong object" if episodes[hit["episode_seed"]]["wrong_object"] else "failure")))
+                picked.append(
+                    (
+                        hit,
+                        "success"
+                        if want
+                        else ("wrong object" if episodes[hit["episode_seed"]]["wrong_object"] else "failure"),
+                    )
+                )
         if not picked:
             picked = [(s, "") for s in scenes[:2]]
         for scene, outcome in picked:
@@ -233,8 +276,11 @@ def provenance_lines(run: Run) -> list[str]:
     return [
         f"- run folder `{run.path}`: {c['policy_type']} `{c['policy_path']}`, model.safetensors sha256 "
         f"`{c['policy_sha256']}`, train_config.json sha256 `{c['train_config_sha256']}`"
-        + (f" (experiment run `{run.experiment_run}`, found by that sha256 in its cells' provenance)"
-           if run.experiment_run and not c.get("experiment_run") else ""),
+        + (
+            f" (experiment run `{run.experiment_run}`, found by that sha256 in its cells' provenance)"
+            if run.experiment_run and not c.get("experiment_run")
+            else ""
+        ),
         f"- settings {', '.join(f'`{s}` ({len(v)} scenes)' for s, v in run.scenes.items())}; reset seeds "
         f"{seeds[0]}-{seeds[-1]}; camera `{c['camera']}`, image {c['image_size']} px, guidance {c['guidance_scale']:g} "
         f"with `{c['uncond_mode']}`, {c['num_inference_steps']} Euler steps, noise seed {c['noise_seed']} + reset "
@@ -315,30 +361,50 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         "",
     ]
     if "scenes" in images:
-        lines += [f"![attention examples]({images['scenes']})", "",
-                  "Per setting, the first scene whose w = 1 episode succeeded and the first that failed: the camera "
-                  "(target outlined green, distractors dashed white), the uncond image, and the action tokens' "
-                  "attention over the camera's patches (one colour scale per row) at w = 1 and in the guided chunk's "
-                  "two branches.", ""]
+        lines += [
+            f"![attention examples]({images['scenes']})",
+            "",
+            "Per setting, the first scene whose w = 1 episode succeeded and the first that failed: the camera "
+            "(target outlined green, distractors dashed white), the uncond image, and the action tokens' "
+            "attention over the camera's patches (one colour scale per row) at w = 1 and in the guided chunk's "
+            "two branches.",
+            "",
+        ]
     if "profiles" in images:
-        lines += [f"![target share per layer and step]({images['profiles']})", "",
-                  "Target share per expert layer (averaged over the Euler steps) and per Euler step (averaged over "
-                  "the layers): mean over scenes with its 95% bootstrap band; dotted: chance.", ""]
+        lines += [
+            f"![target share per layer and step]({images['profiles']})",
+            "",
+            "Target share per expert layer (averaged over the Euler steps) and per Euler step (averaged over "
+            "the layers): mean over scenes with its 95% bootstrap band; dotted: chance.",
+            "",
+        ]
     lines += ["## Against the baseline (prob 0): does training with the swap raise the target share?", ""]
     pairs = recipe_pairs(runs)
     if pairs:
         lines += recipe_section(pairs)
     else:
-        lines += ["No training seed has an attention run of both recipes yet. The experiment's `attention` stage "
-                  "measures every run that has a checkpoint (`lerobot-tag-experiment --config_path=experiments/"
-                  "tag_clutter_10k/config.yaml --stages='[attention,report]'`).", ""]
+        lines += [
+            "No training seed has an attention run of both recipes yet. The experiment's `attention` stage "
+            "measures every run that has a checkpoint (`lerobot-tag-experiment --config_path=experiments/"
+            "tag_clutter_10k/config.yaml --stages='[attention,report]'`).",
+            "",
+        ]
     if len(runs) > 1:
         rows = outcomes(runs)
-        lines += ["### Every run", "", *runs_table(rows), "", runs_verdict(rows), "",
-                  "A run without cells of its checkpoint (a retrained run's folder, `_retrain`, whose cells came from "
-                  "another checkpoint) is not joined with success.", ""]
+        lines += [
+            "### Every run",
+            "",
+            *runs_table(rows),
+            "",
+            runs_verdict(rows),
+            "",
+            "A run without cells of its checkpoint (a retrained run's folder, `_retrain`, whose cells came from "
+            "another checkpoint) is not joined with success.",
+            "",
+        ]
     lines += [
-        "## Running it", "",
+        "## Running it",
+        "",
         "```bash",
         "# per-scene JSON (+ images .npz, a figure for the first scene of each setting), resumable, one tqdm bar",
         "lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100 \\",
@@ -347,14 +413,16 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         f"{command}",
         "# or both steps for every run of the experiment that has a checkpoint (its config's attention_dir)",
         "lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml --stages='[attention,report]'",
-        "```", "",
+        "```",
+        "",
         "Flags: `--settings` (experiment setting names: `d6`, `near`, `lookalike+d6`, `nominal`, ...), `--first_seed` "
         "and `--num_scenes` or `--seeds`, `--guidance_scale`, `--uncond_mode`, `--camera`, `--image_size`, "
         "`--noise_seed`, `--patch_min_fraction` (0: any pixel), `--num_figures`, `--experiment_run`, `--batch_size` "
         "(scenes per policy call), `--torch_threads`, `--device`. "
         "In Python: `lerobot_tag.attention.capture_chunk(policy, batch)` returns the chunk and an `ActionAttention` "
         "(cond and uncond weights, steps x layers x batch x action tokens x keys); "
-        "`lerobot_tag.attention.object_shares` turns a patch map and masks into shares.", "",
+        "`lerobot_tag.attention.object_shares` turns a patch map and masks into shares.",
+        "",
         "Caveat: attention on a patch's key at an expert layer is attention on that position's state in the "
         "PaliGemma prefix at the same layer, which has mixed with the other prefix tokens (images and prompt "
         "attend to each other bidirectionally); a share is where the action tokens read, not a pixel attribution.",
@@ -363,14 +431,19 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
     lines += ["## Provenance", ""]
     for r in runs:
         lines += provenance_lines(r)
-    lines += ["", "## Other policy types", "",
-              "tag_pi05 uses the same capture: its expert is the same Gemma stack over the PaliGemma prefix, and the "
-              "action tokens are the suffix's last `chunk_size` queries (pi05's suffix has no state token). "
-              "tag_smolvla needs an `AttentionLayout` of its own (`lerobot_tag/attention/capture.py`): its expert "
-              "computes attention in `SmolVLMWithExpertModel.eager_attention_forward`, which returns no probabilities "
-              "(a wrapper of that method for the call's duration would read them from its query, key and mask), and "
-              "its cross-attention layers attend to projected VLM states, with per-camera connector tokens and a state "
-              "token in the prefix.", ""]
+    lines += [
+        "",
+        "## Other policy types",
+        "",
+        "tag_pi05 uses the same capture: its expert is the same Gemma stack over the PaliGemma prefix, and the "
+        "action tokens are the suffix's last `chunk_size` queries (pi05's suffix has no state token). "
+        "tag_smolvla needs an `AttentionLayout` of its own (`lerobot_tag/attention/capture.py`): its expert "
+        "computes attention in `SmolVLMWithExpertModel.eager_attention_forward`, which returns no probabilities "
+        "(a wrapper of that method for the call's duration would read them from its query, key and mask), and "
+        "its cross-attention layers attend to projected VLM states, with per-camera connector tokens and a state "
+        "token in the prefix.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -381,8 +454,9 @@ def write_report(run_dirs: list[Path], output: Path, images_dir: Path, results_d
     from .figure import scenes_figure
 
     images = {}
-    scenes_path = scenes_figure(example_rows(runs[0]), images_dir / "attention_scenes.png",
-                                uncond_label=runs[0].config["uncond_mode"])
+    scenes_path = scenes_figure(
+        example_rows(runs[0]), images_dir / "attention_scenes.png", uncond_label=runs[0].config["uncond_mode"]
+    )
     profiles_path = plot_profiles(runs[0], images_dir / "attention_profiles.png")
     for key, p in (("scenes", scenes_path), ("profiles", profiles_path)):
         images[key] = Path(os.path.relpath(p, output.parent)).as_posix()
@@ -394,8 +468,13 @@ def write_report(run_dirs: list[Path], output: Path, images_dir: Path, results_d
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run_dirs", nargs="*", default=[DEFAULT_RUN], help="lerobot-tag-attention output folders; the first "
-                   "is the run the page details, every folder enters the recipe comparison")
+    p.add_argument(
+        "run_dirs",
+        nargs="*",
+        default=[DEFAULT_RUN],
+        help="lerobot-tag-attention output folders; the first "
+        "is the run the page details, every folder enters the recipe comparison",
+    )
     p.add_argument("--output", default="docs/attention.md")
     p.add_argument("--images", default="docs/images")
     p.add_argument("--results", default=DEFAULT_RESULTS, help="the experiment's results folder (cell JSONs)")

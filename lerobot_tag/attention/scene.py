@@ -47,8 +47,13 @@ class SceneMaker:
         spec = parse_setting(setting) if isinstance(setting, str) else setting
         self.setting, self.camera = spec.name, naming.camera_name(camera)
         self.env = TagClutterEnv(
-            task=spec.task, num_distractors=spec.num_distractors, image_size=image_size,
-            perturbation=spec.perturbation, erased=True, background=True, target_mask=True,
+            task=spec.task,
+            num_distractors=spec.num_distractors,
+            image_size=image_size,
+            perturbation=spec.perturbation,
+            erased=True,
+            background=True,
+            target_mask=True,
             stream_cameras=(self.camera,),
         )
 
@@ -67,9 +72,14 @@ class SceneMaker:
         geoms = env.ids.object_geoms
         raw = self.observation(env, obs)
         return Scene(
-            setting=self.setting, reset_seed=seed, episode_seed=int(env._episode_seed),  # noqa: SLF001
-            instruction=env.task_description, observation=raw,
-            image=pixels[cam], background=pixels[naming.background_key(cam)], erased=pixels[naming.erased_key(cam)],
+            setting=self.setting,
+            reset_seed=seed,
+            episode_seed=int(env._episode_seed),  # noqa: SLF001
+            instruction=env.task_description,
+            observation=raw,
+            image=pixels[cam],
+            background=pixels[naming.background_key(cam)],
+            erased=pixels[naming.erased_key(cam)],
             target_mask=pixels[naming.target_mask_key(cam)][..., 0] > 127,
             distractor_masks=[seg == int(g) for g in geoms[1:]],
             distractor_names=[o.phrase for o in env.layout.objects[1:]],

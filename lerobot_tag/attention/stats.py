@@ -79,5 +79,14 @@ def compare_groups(yes, no, seed: int = 0) -> Groups | None:
     aucs = (ranks[:, : len(yes)].sum(axis=1) - len(yes) * (len(yes) + 1) / 2) / (len(yes) * len(no))
     a = (1 - LEVEL) / 2
     q = lambda v: (float(np.quantile(v, a)), float(np.quantile(v, 1 - a)))  # noqa: E731
-    return Groups(len(yes), len(no), float(yes.mean()), float(no.mean()), float(yes.mean() - no.mean()),
-                  *q(diffs), auc(yes, no), *q(aucs), float(stats.mannwhitneyu(yes, no).pvalue))
+    return Groups(
+        len(yes),
+        len(no),
+        float(yes.mean()),
+        float(no.mean()),
+        float(yes.mean() - no.mean()),
+        *q(diffs),
+        auc(yes, no),
+        *q(aucs),
+        float(stats.mannwhitneyu(yes, no).pvalue),
+    )

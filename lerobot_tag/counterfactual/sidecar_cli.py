@@ -57,13 +57,13 @@ def move_streams_to_store(cfg: SidecarConfig) -> Path:
         logger.info("copying %s without %s to %s", cfg.repo_id, keys, out)
         remove_feature(source, keys, output_dir=out, repo_id=cfg.output_repo_id or cfg.repo_id)
     writer = FrameStoreWriter(out, {k: hwc_shape(source.meta.features[k]) for k in keys})
-    todo = [e for e in range(source.meta.total_episodes)
-            if not all(episode_path(out, k, e).is_file() for k in keys)]
+    todo = [e for e in range(source.meta.total_episodes) if not all(episode_path(out, k, e).is_file() for k in keys)]
     for ep in tqdm(todo, desc="storing counterfactual frames", unit="ep"):
         items = episode_io.read_episode(source, ep)
         states = [it[OBS_STATE].numpy() for it in items] if OBS_STATE in source.meta.features else None
-        writer.write_episode(ep, int(items[0]["index"]), {k: list(episode_io.camera_frames(items, k)) for k in keys},
-                             states=states)
+        writer.write_episode(
+            ep, int(items[0]["index"]), {k: list(episode_io.camera_frames(items, k)) for k in keys}, states=states
+        )
     return out
 
 

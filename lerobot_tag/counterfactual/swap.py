@@ -65,7 +65,7 @@ def draw_swaps(batch_size: int, prob: float) -> torch.Tensor:
     them (LeRobot saves the torch RNG state), and a single process draws ``torch.rand(batch_size)``.
     """
     rank, world_size = _rank_and_world_size()
-    return torch.rand(world_size * batch_size)[rank * batch_size:(rank + 1) * batch_size] < prob
+    return torch.rand(world_size * batch_size)[rank * batch_size : (rank + 1) * batch_size] < prob
 
 
 @ProcessorStepRegistry.register(name=COUNTERFACTUAL_SWAP_STEP)
@@ -138,8 +138,12 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             complementary[SWAPPED_KEY] = swapped
             new_transition[TransitionKey.COMPLEMENTARY_DATA] = complementary
             if os.environ.get(SWAP_LOG_ENV):
-                _log_swaps(Path(os.environ[SWAP_LOG_ENV]), complementary.get("index"), swapped,
-                           transformed=self._transforms(context) is not None)
+                _log_swaps(
+                    Path(os.environ[SWAP_LOG_ENV]),
+                    complementary.get("index"),
+                    swapped,
+                    transformed=self._transforms(context) is not None,
+                )
         return new_transition
 
     def _transforms(self, context: training_context.TrainingContext | None) -> Callable | None:
@@ -164,8 +168,14 @@ class CounterfactualSwapProcessorStep(ProcessorStep):
             )
         return store
 
-    def _swap_from_store(self, observation: dict, cameras: list[str], swapped: torch.Tensor,
-                         transition: EnvTransition, context: training_context.TrainingContext | None) -> None:
+    def _swap_from_store(
+        self,
+        observation: dict,
+        cameras: list[str],
+        swapped: torch.Tensor,
+        transition: EnvTransition,
+        context: training_context.TrainingContext | None,
+    ) -> None:
         store = self._store_for(cameras, context)
         if not swapped.any():
             return
@@ -220,7 +230,13 @@ def _log_swaps(folder: Path, indices: Any, swapped: torch.Tensor, *, transformed
     rank, world_size = _rank_and_world_size()
     folder.mkdir(parents=True, exist_ok=True)
     index = [] if indices is None else torch.as_tensor(indices).flatten().tolist()
-    line = {"rank": rank, "world_size": world_size, "pid": os.getpid(), "index": index,
-            "swapped": swapped.tolist(), "store_frames_transformed": transformed}
+    line = {
+        "rank": rank,
+        "world_size": world_size,
+        "pid": os.getpid(),
+        "index": index,
+        "swapped": swapped.tolist(),
+        "store_frames_transformed": transformed,
+    }
     with open(folder / f"swap-rank{rank}.jsonl", "a") as f:
         f.write(json.dumps(line) + "\n")

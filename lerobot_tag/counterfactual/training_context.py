@@ -57,8 +57,11 @@ def dataset_image_transforms(dataset_meta: Any) -> Callable | None:
     try:
         while frame is not None:
             for value in list(frame.f_locals.values()):
-                if (isinstance(value, Dataset) and getattr(value, "meta", None) is dataset_meta
-                        and getattr(value, "image_transforms", None) is not None):
+                if (
+                    isinstance(value, Dataset)
+                    and getattr(value, "meta", None) is dataset_meta
+                    and getattr(value, "image_transforms", None) is not None
+                ):
                     return value.image_transforms
             frame = frame.f_back
     finally:

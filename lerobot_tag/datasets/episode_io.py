@@ -33,9 +33,7 @@ def resolve_cameras(requested: list[str], dataset: LeRobotDataset) -> list[str]:
     if not requested:
         chosen = naming.default_guided_cameras(cams)
         if not chosen:
-            raise ValueError(
-                f"every camera of {dataset.repo_id} is a wrist camera; name one with --cameras=..."
-            )
+            raise ValueError(f"every camera of {dataset.repo_id} is a wrist camera; name one with --cameras=...")
         return chosen
     keys = [naming.camera_key(c) for c in requested]
     unknown = [k for k in keys if k not in cams]

@@ -37,6 +37,7 @@ EPISODES_PER_CHUNK = 1000
 # A frame's state must match the sample's within this (float32 round trip).
 STATE_ATOL = 1e-5
 
+
 def store_dir(root: str | Path) -> Path:
     return Path(root) / STORE_DIR
 
@@ -64,10 +65,15 @@ def download_hint(root: str | Path, repo_id: str | None = None) -> str:
 
     cache = Path(HF_LEROBOT_HUB_CACHE)
     in_cache = Path(root).is_relative_to(cache)  # no --dataset.root: a snapshot of LeRobot's hub cache
-    where = (f"--cache-dir {cache} --revision {CODEBASE_VERSION} (or your --dataset.revision)" if in_cache
-             else f"--local-dir {root}")
-    return (f"If the dataset came from the hub with --dataset.episodes, fetch its {STORE_DIR}/ folder: "
-            f"hf download {repo_id or '<repo_id>'} --repo-type dataset --include '{STORE_DIR}/*' {where}")
+    where = (
+        f"--cache-dir {cache} --revision {CODEBASE_VERSION} (or your --dataset.revision)"
+        if in_cache
+        else f"--local-dir {root}"
+    )
+    return (
+        f"If the dataset came from the hub with --dataset.episodes, fetch its {STORE_DIR}/ folder: "
+        f"hf download {repo_id or '<repo_id>'} --repo-type dataset --include '{STORE_DIR}/*' {where}"
+    )
 
 
 def encode_png(frame: np.ndarray) -> bytes:
@@ -104,8 +110,13 @@ class FrameStoreWriter:
                 f"{want}; resume with the same streams and image size, or record to a new --root."
             )
 
-    def write_episode(self, episode_index: int, first_index: int, frames: Mapping[str, Sequence[np.ndarray]],
-                      states: Sequence[np.ndarray] | None = None) -> None:
+    def write_episode(
+        self,
+        episode_index: int,
+        first_index: int,
+        frames: Mapping[str, Sequence[np.ndarray]],
+        states: Sequence[np.ndarray] | None = None,
+    ) -> None:
         for key, shape in self.shapes.items():
             stream = frames[key]
             bad = [i for i, f in enumerate(stream) if list(np.shape(f)) != shape]
@@ -116,8 +127,9 @@ class FrameStoreWriter:
                 "png": pa.array([encode_png(f) for f in stream], type=pa.binary()),
             }
             if states is not None:
-                columns["state"] = pa.array([np.asarray(s, dtype=np.float32) for s in states],
-                                            type=pa.list_(pa.float32()))
+                columns["state"] = pa.array(
+                    [np.asarray(s, dtype=np.float32) for s in states], type=pa.list_(pa.float32())
+                )
             write_table(episode_path(self.root, key, episode_index), pa.table(columns))
 
 
@@ -129,7 +141,8 @@ class FrameStore:
         info_path = store_dir(self.root) / INFO_FILE
         if not info_path.is_file():
             raise FileNotFoundError(
-                f"no counterfactual frame store at {info_path.parent}. {download_hint(self.root, repo_id)}")
+                f"no counterfactual frame store at {info_path.parent}. {download_hint(self.root, repo_id)}"
+            )
         self.shapes = {k: v["shape"] for k, v in json.loads(info_path.read_text())["streams"].items()}
         self._open: OrderedDict[tuple[str, int], pa.Table] = OrderedDict()
         self._max_open = max_open_episodes
@@ -156,8 +169,9 @@ class FrameStore:
             self._open.move_to_end(cache_key)
         return table
 
-    def read(self, key: str, episodes: Sequence[int], indices: Sequence[int],
-             states: torch.Tensor | None = None) -> torch.Tensor:
+    def read(
+        self, key: str, episodes: Sequence[int], indices: Sequence[int], states: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Frames of ``key`` at absolute ``indices`` of ``episodes``: float32 (N, C, H, W) in [0, 1].
 
         ``states`` (N, D), the samples' ``observation.state``, are checked against the stored ones.
@@ -177,8 +191,9 @@ class FrameStore:
                 )
             if states is not None and "state" in table.column_names:
                 stored = torch.tensor(table.column("state")[row].as_py())
-                if stored.shape != states[n].shape or not torch.allclose(stored, states[n].float().cpu(),
-                                                                         atol=STATE_ATOL):
+                if stored.shape != states[n].shape or not torch.allclose(
+                    stored, states[n].float().cpu(), atol=STATE_ATOL
+                ):
                     raise ValueError(
                         f"the counterfactual frame for index {idx} (episode {ep}) at {self.root} was stored for a "
                         "different state than the sample's: the store belongs to another dataset or to an "

@@ -262,8 +262,9 @@ class TagClutterEnv(gym.Env):
             if "noise" in self.suites:
                 img = add_noise(img, sensor_noise(self._noise_rng, img.shape, self.perturbation_strength))
             if not exact:
-                img = inpaint_background(img, np.isin(self.segmentation(cam), self.movable_geoms()),
-                                         self.background_source)
+                img = inpaint_background(
+                    img, np.isin(self.segmentation(cam), self.movable_geoms()), self.background_source
+                )
             self._background[cam] = img
 
     def _pixels(self) -> dict[str, np.ndarray]:

@@ -27,9 +27,7 @@ COLUMNS = ("original", "erased", "background", "target_mask")
 
 
 def expert_frame(task: str, seed: int, size: int, fraction: float) -> tuple[dict, str]:
-    env = TagClutterEnv(
-        task=task, num_distractors=4, image_size=size, erased=True, background=True, target_mask=True
-    )
+    env = TagClutterEnv(task=task, num_distractors=4, image_size=size, erased=True, background=True, target_mask=True)
     obs, _ = env.reset(seed=seed)
     expert = ScriptedExpert(env, noise_std=0.0, seed=seed)
     frames = [obs]
@@ -47,9 +45,7 @@ def expert_frame(task: str, seed: int, size: int, fraction: float) -> tuple[dict
 def grid(pixels: dict, title: str, scale: int = 2) -> Image.Image:
     size = pixels["front"].shape[0] * scale
     pad, head = 4, 18
-    img = Image.new(
-        "RGB", (len(COLUMNS) * (size + pad) + pad + 44, len(CAMERAS) * (size + pad) + 2 * head), "white"
-    )
+    img = Image.new("RGB", (len(COLUMNS) * (size + pad) + pad + 44, len(CAMERAS) * (size + pad) + 2 * head), "white")
     draw = ImageDraw.Draw(img)
     draw.text((pad, 2), title, fill="black")
     for j, col in enumerate(COLUMNS):
@@ -71,9 +67,7 @@ def perturbation_strip(task: str, seed: int, size: int, scale: int = 2) -> Image
     for name in names:
         env = TagClutterEnv(task=task, num_distractors=4, image_size=size, perturbation=name)
         obs, _ = env.reset(seed=seed)
-        tiles.append(
-            Image.fromarray(obs["pixels"]["front"]).resize((size * scale, size * scale), Image.NEAREST)
-        )
+        tiles.append(Image.fromarray(obs["pixels"]["front"]).resize((size * scale, size * scale), Image.NEAREST))
         env.close()
     pad, head, side = 4, 16, size * scale
     img = Image.new("RGB", (len(names) * (side + pad) + pad, side + head + pad), "white")

@@ -109,9 +109,7 @@ def _open_dataset(cfg: RecordConfig, features: dict) -> LeRobotDataset:
         return ds
     if root is not None and root.exists():
         if not cfg.overwrite:
-            raise FileExistsError(
-                f"{root} exists; pass --resume=true to append or --overwrite=true to replace it."
-            )
+            raise FileExistsError(f"{root} exists; pass --resume=true to append or --overwrite=true to replace it.")
         shutil.rmtree(root)
     return LeRobotDataset.create(
         repo_id=cfg.repo_id,
@@ -158,9 +156,12 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
                     bar.set_postfix(failures=failures)
                     continue
                 if writer is not None:  # before save_episode: a cut-off episode is recorded again
-                    writer.write_episode(ds.meta.total_episodes, ds.meta.total_frames,
-                                         {k: [f.pop(k) for f in frames] for k in stored},
-                                         states=[f[OBS_STATE] for f in frames])
+                    writer.write_episode(
+                        ds.meta.total_episodes,
+                        ds.meta.total_frames,
+                        {k: [f.pop(k) for f in frames] for k in stored},
+                        states=[f[OBS_STATE] for f in frames],
+                    )
                 for frame in frames:
                     ds.add_frame(frame)
                 ds.save_episode(parallel_encoding=False)

@@ -71,8 +71,9 @@ class SharedContextRenderer:
     def render(self, data: mujoco.MjData, camera: str, segmentation: bool = False) -> np.ndarray:
         """(H, W, 3) uint8 RGB, or with ``segmentation`` (H, W, 2) int32 (object id, object type), -1 where none:
         what ``mujoco.Renderer`` returns for the same scene."""
-        mujoco.mjv_updateScene(self.model, data, self.option, None, self._camera(camera),
-                               mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        mujoco.mjv_updateScene(
+            self.model, data, self.option, None, self._camera(camera), mujoco.mjtCatBit.mjCAT_ALL.value, self.scene
+        )
         flags = self.scene.flags.copy()
         if segmentation:
             self.scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1

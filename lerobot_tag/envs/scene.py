@@ -36,9 +36,7 @@ def fetch_assets_dir() -> Path:
     """gymnasium-robotics' asset folder, found without importing the package (it is slow)."""
     spec = importlib.util.find_spec("gymnasium_robotics")
     if spec is None or spec.origin is None:
-        raise ModuleNotFoundError(
-            "gymnasium-robotics is required for tag_clutter: pip install gymnasium-robotics"
-        )
+        raise ModuleNotFoundError("gymnasium-robotics is required for tag_clutter: pip install gymnasium-robotics")
     path = Path(spec.origin).parent / "envs" / "assets"
     if not (path / "fetch" / "robot.xml").exists():
         raise FileNotFoundError(f"Fetch assets not found under {path}; reinstall gymnasium-robotics>=1.4")

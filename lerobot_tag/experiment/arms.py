@@ -42,18 +42,24 @@ def arm_section(exact_dir: Path, other_dir: Path, label: str, command: str) -> l
     run it while ``other_dir`` holds no cells."""
     title = f"## Inpainted counterfactuals ({label}) against exact ones"
     if not any(Path(other_dir).glob("*/*/*.json")):
-        return [title, "", f"Not evaluated yet: `{command}` trains and evaluates the arm (results in `{other_dir}`).",
-                ""]
+        return [
+            title,
+            "",
+            f"Not evaluated yet: `{command}` trains and evaluates the arm (results in `{other_dir}`).",
+            "",
+        ]
     # Every every-step cell counts, the guidance-schedule sweep's too (its w = 2 on near, for one).
     e_cells, o_cells = _by_cell(load_cells(Path(exact_dir))), _by_cell(load_cells(Path(other_dir)))
     lines = [
-        title, "",
+        title,
+        "",
         f"The same recipe, demonstrations and held-out scenes as the exact arm, with the swap's erased frames made "
         f"from the recorded target masks (dilated 5x5, inpainted by {label}) and guidance from the first frame "
         f"with every block and the robot inpainted (`--env.background_source`), as a real robot would have them "
         f"(`{other_dir}`). Success % per training seed; `{label} vs exact`: scenes the {label} arm gained / lost "
         "against the exact arm (same seed, episode seed and instruction), exact sign-test p. `guidance`: the "
-        "cell against its own arm's w = 1; `swap`: the arm's w = 1 against the baseline (prob 0, shared).", "",
+        "cell against its own arm's w = 1; `swap`: the arm's w = 1 against the baseline (prob 0, shared).",
+        "",
         f"| setting | cell | seed | exact | {label} | {label} vs exact | guidance: exact | guidance: {label} |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -72,21 +78,32 @@ def arm_section(exact_dir: Path, other_dir: Path, label: str, command: str) -> l
 
             ex, ot = arm(e_cells, (setting, prob, scale, mode), both), arm(o_cells, (setting, prob, scale, mode), use)
             ex_shown = arm(e_cells, (setting, prob, scale, mode), use)
-            guidance = ("", "") if scale == 1.0 else (
-                versus(arm(e_cells, w1, use), ex_shown), versus(arm(o_cells, w1, use), ot))
+            guidance = (
+                ("", "")
+                if scale == 1.0
+                else (versus(arm(e_cells, w1, use), ex_shown), versus(arm(o_cells, w1, use), ot))
+            )
             seed_label = f"{len(use)} seeds" if seed == "all" else str(seed)
             if seed == "all" and len(both) < len(use):  # the exact arm lacks some of them: say which it has
                 seed_label += f" (exact: {', '.join(map(str, both)) or 'none'})"
-            lines.append(f"| `{setting}` | {name} | {seed_label} | {_pct(ex_shown)} | {_pct(ot)} | {versus(ex, ot)} | "
-                         f"{guidance[0]} | {guidance[1]} |")
+            lines.append(
+                f"| `{setting}` | {name} | {seed_label} | {_pct(ex_shown)} | {_pct(ot)} | {versus(ex, ot)} | "
+                f"{guidance[0]} | {guidance[1]} |"
+            )
             if scale == 1.0:
                 base = (setting, 0.0, 1.0, None)
                 swap_lines.append(
                     f"| `{setting}` | {seed_label} | {_pct(arm(e_cells, base, use))} | "
-                    f"{versus(arm(e_cells, base, use), ex_shown)} | {versus(arm(e_cells, base, use), ot)} |")
+                    f"{versus(arm(e_cells, base, use), ex_shown)} | {versus(arm(e_cells, base, use), ot)} |"
+                )
     lines.append("")
     if swap_lines:
-        lines += ["The swap's effect on unguided success (w = 1 against the baseline, prob 0):", "",
-                  f"| setting | seed | baseline | exact vs baseline | {label} vs baseline |", "|---|---|---|---|---|",
-                  *swap_lines, ""]
+        lines += [
+            "The swap's effect on unguided success (w = 1 against the baseline, prob 0):",
+            "",
+            f"| setting | seed | baseline | exact vs baseline | {label} vs baseline |",
+            "|---|---|---|---|---|",
+            *swap_lines,
+            "",
+        ]
     return lines

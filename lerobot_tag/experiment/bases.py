@@ -24,8 +24,14 @@ PAPER_SCALE = 1.25
 
 
 def _find(stats: list[CellStats], setting: str, prob: float, scale: float, mode: str | None) -> CellStats | None:
-    return next((s for s in stats if (s.setting, s.prob, s.scale, s.mode) == (setting, prob, scale, mode)
-                 and s.guided_steps == "all"), None)
+    return next(
+        (
+            s
+            for s in stats
+            if (s.setting, s.prob, s.scale, s.mode) == (setting, prob, scale, mode) and s.guided_steps == "all"
+        ),
+        None,
+    )
 
 
 def _per_seed(s: CellStats) -> str:
@@ -61,8 +67,9 @@ def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]
         w1 = _find(stats, setting, prob, 1.0, None)
         if w1 is None:
             continue
-        guided = [s for s in stats if s.setting == setting and s.prob == prob and s.scale != 1.0
-                  and s.guided_steps == "all"]
+        guided = [
+            s for s in stats if s.setting == setting and s.prob == prob and s.scale != 1.0 and s.guided_steps == "all"
+        ]
         best = max(guided, key=lambda s: (s.rate("is_success"), -s.scale), default=None)
         best_txt = "-" if best is None else f"{100 * best.rate('is_success'):.0f} ({best.label})"
         paper = _find(stats, setting, prob, PAPER_SCALE, "background")
@@ -72,7 +79,8 @@ def base_rows(base: str, stats: list[CellStats], prob: float = 0.1) -> list[str]
             f"| `{setting}` | {base} | {len(w1.seeds)} | {100 * w1.rate('is_success'):.0f} ({_per_seed(w1)}) | "
             f"{best_txt} | {100 * w1.rate('wrong_object'):.0f} | {no_object(w1)} | {versus(w1, paper)} | "
             f"{versus(w1, paper, 'wrong_object')} | "
-            f"{base0_txt} | {versus(base0, w1)} |")
+            f"{base0_txt} | {versus(base0, w1)} |"
+        )
     return rows
 
 
@@ -105,13 +113,28 @@ UNGUIDED = (0.1, 1.0, None)
 BASELINE = (0.0, 1.0, None)
 QUESTIONS = (
     Question("Guidance at w = 1.25 (background) against w = 1", "more successes", "is_success", UNGUIDED, GUIDED),
-    Question("Guidance at w = 1.25 (background) against w = 1, wrong object", "fewer wrong-object executions",
-             "wrong_object", UNGUIDED, GUIDED),
-    Question("TAG (the swap in training and w = 1.25) against the baseline (prob 0, w = 1)", "more successes",
-             "is_success", BASELINE, GUIDED),
+    Question(
+        "Guidance at w = 1.25 (background) against w = 1, wrong object",
+        "fewer wrong-object executions",
+        "wrong_object",
+        UNGUIDED,
+        GUIDED,
+    ),
+    Question(
+        "TAG (the swap in training and w = 1.25) against the baseline (prob 0, w = 1)",
+        "more successes",
+        "is_success",
+        BASELINE,
+        GUIDED,
+    ),
     Question("The swap alone (prob 0.1 against 0, both w = 1)", None, "is_success", BASELINE, UNGUIDED),
-    Question("A static uncond against a real-time one (background against erase, w = 1.25)", "more successes",
-             "is_success", (0.1, PAPER_SCALE, "erase"), GUIDED),
+    Question(
+        "A static uncond against a real-time one (background against erase, w = 1.25)",
+        "more successes",
+        "is_success",
+        (0.1, PAPER_SCALE, "erase"),
+        GUIDED,
+    ),
 )
 
 
@@ -124,8 +147,10 @@ def _pair_over(stats: list[CellStats], q: Question, settings: list[str], seeds: 
 def reading_runs(records: dict[str, list[dict]], reads: bool = True) -> dict[str, set[tuple[float, int]]]:
     """Per base, the (prob, training seed) of each run whose sensitivity record (base -> its records) says it
     reads its instruction (``reads``) or does not; runs without a record are in neither."""
-    return {b: {(r["counterfactual_prob"], r["train_seed"]) for r in rs if r["grounds"] == reads}
-            for b, rs in records.items()}
+    return {
+        b: {(r["counterfactual_prob"], r["train_seed"]) for r in rs if r["grounds"] == reads}
+        for b, rs in records.items()
+    }
 
 
 def _seeds_text(seeds: list[int], q: Question, non_reading: set[tuple[float, int]]) -> str:
@@ -158,9 +183,11 @@ def _with_paper(q: Question, verdicts: dict[str, str], alone: str) -> str:
     return f"{together} The paper's claim ({q.paper}) holds on {where}."
 
 
-def agreement(measured: dict[str, list[CellStats]],
-              non_reading: dict[str, set[tuple[float, int]]] | None = None,
-              reading: dict[str, set[tuple[float, int]]] | None = None) -> list[str]:
+def agreement(
+    measured: dict[str, list[CellStats]],
+    non_reading: dict[str, set[tuple[float, int]]] | None = None,
+    reading: dict[str, set[tuple[float, int]]] | None = None,
+) -> list[str]:
     """Markdown bullets: each question's scene-paired answer per base, pooled over the settings that every base
     with both cells has, then whether the bases agree with each other and with the paper. Each base's seeds are
     named, and among them those that ``non_reading`` (see :func:`reading_runs`) says do not read the instruction,
@@ -171,8 +198,9 @@ def agreement(measured: dict[str, list[CellStats]],
     non_reading = non_reading or {}
     lines = []
     for q in QUESTIONS:
-        have = {b: [s for s in SETTINGS if _find(st, s, *q.before) and _find(st, s, *q.after)]
-                for b, st in measured.items()}
+        have = {
+            b: [s for s in SETTINGS if _find(st, s, *q.before) and _find(st, s, *q.after)] for b, st in measured.items()
+        }
         have = {b: s for b, s in have.items() if s}
         if not have:
             continue
@@ -183,8 +211,9 @@ def agreement(measured: dict[str, list[CellStats]],
             continue
         seeds, unread = {}, []  # unread: bases without a seed to pair
         for b in have:
-            shared = sorted(set(_find(measured[b], common[0], *q.before).seeds)
-                            & set(_find(measured[b], common[0], *q.after).seeds))
+            shared = sorted(
+                set(_find(measured[b], common[0], *q.before).seeds) & set(_find(measured[b], common[0], *q.after).seeds)
+            )
             if reading is not None:
                 shared = [s for s in shared if all((prob, s) in reading.get(b, set()) for prob in q.arms)]
             if shared:
@@ -193,8 +222,11 @@ def agreement(measured: dict[str, list[CellStats]],
                 unread.append(b)
         answers = {b: _pair_over(measured[b], q, common, set(s)) for b, s in seeds.items()}
         verdicts = {b: q.verdict(d) for b, d in answers.items()}
-        each = "; ".join(f"{b} ({_seeds_text(seeds[b], q, non_reading.get(b, set()))}) +{d.gained} / -{d.lost} "
-                         f"(p {d.p_value:.2g}): {verdicts[b]}" for b, d in answers.items())
+        each = "; ".join(
+            f"{b} ({_seeds_text(seeds[b], q, non_reading.get(b, set()))}) +{d.gained} / -{d.lost} "
+            f"(p {d.p_value:.2g}): {verdicts[b]}"
+            for b, d in answers.items()
+        )
         unevaluated = sorted(set(measured) - set(have))
         if reading is None:
             alone, unpaired = "Only one base has these cells.", "No seed has both cells"
@@ -213,8 +245,10 @@ def grounding_lines(records: dict[str, list[dict]], cells: dict[str, list[dict]]
     towards chance by a seed that never grounded is seen as such; then its runs with cells but no record."""
     lines = []
     for base, base_records in records.items():
-        runs = [f"{r['run']} {'yes' if r['grounds'] else '**no**'} ({r['instruction_change'] / r['chunk_norm']:.2f})"
-                for r in base_records]
+        runs = [
+            f"{r['run']} {'yes' if r['grounds'] else '**no**'} ({r['instruction_change'] / r['chunk_norm']:.2f})"
+            for r in base_records
+        ]
         unmeasured = unmeasured_runs(base_records, [c["run"] for c in cells[base]])
         if unmeasured:  # e.g. a run whose checkpoint was lost before the sensitivity stage existed
             runs.append(f"not measured: {', '.join(unmeasured)}")
@@ -229,23 +263,45 @@ def plot_bases(all_stats: dict[str, list[CellStats]], path: Path, mode: str = "b
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = [s for s in SETTINGS if any(
-        sum(c.setting == s and c.prob > 0 and c.scale != 1.0 and c.mode == mode for c in stats) > 1
-        for stats in all_stats.values())]
+    settings = [
+        s
+        for s in SETTINGS
+        if any(
+            sum(c.setting == s and c.prob > 0 and c.scale != 1.0 and c.mode == mode for c in stats) > 1
+            for stats in all_stats.values()
+        )
+    ]
     if not settings:
         return False
     fig, axes = plt.subplots(1, len(settings), figsize=(5.5 * len(settings), 4), squeeze=False)
     for ax, setting in zip(axes[0], settings, strict=True):
         for base, stats in all_stats.items():
-            curve = sorted((c for c in stats if c.setting == setting and c.prob > 0 and c.guided_steps == "all"
-                            and (c.scale == 1.0 or c.mode == mode)), key=lambda c: c.scale)
+            curve = sorted(
+                (
+                    c
+                    for c in stats
+                    if c.setting == setting
+                    and c.prob > 0
+                    and c.guided_steps == "all"
+                    and (c.scale == 1.0 or c.mode == mode)
+                ),
+                key=lambda c: c.scale,
+            )
             if len(curve) < 2:
                 continue
             y = [100 * c.rate("is_success") for c in curve]
-            err = [[100 * c.rate("is_success") - 100 * c.interval("is_success")[0] for c in curve],
-                   [100 * c.interval("is_success")[1] - 100 * c.rate("is_success") for c in curve]]
-            ax.errorbar([c.scale for c in curve], y, yerr=err, marker="o", capsize=3,
-                        label=f"{base} ({len(curve[0].seeds)} seeds)")
+            err = [
+                [100 * c.rate("is_success") - 100 * c.interval("is_success")[0] for c in curve],
+                [100 * c.interval("is_success")[1] - 100 * c.rate("is_success") for c in curve],
+            ]
+            ax.errorbar(
+                [c.scale for c in curve],
+                y,
+                yerr=err,
+                marker="o",
+                capsize=3,
+                label=f"{base} ({len(curve[0].seeds)} seeds)",
+            )
         ax.set_xscale("log")
         ax.set_xlabel(f"guidance scale w ({mode}; log)")
         ax.set_ylabel("success % (95% Wilson CI)")
@@ -255,8 +311,12 @@ def plot_bases(all_stats: dict[str, list[CellStats]], path: Path, mode: str = "b
     return True
 
 
-def bases_section(bases: dict[str, Path], image: Path | None = None, image_link: str | None = None,
-                  commands: dict[str, str] | None = None) -> list[str]:
+def bases_section(
+    bases: dict[str, Path],
+    image: Path | None = None,
+    image_link: str | None = None,
+    commands: dict[str, str] | None = None,
+) -> list[str]:
     """Markdown lines comparing the bases (policy type -> results folder); each base without cells gets the
     command that makes them. ``image`` is where the scale-curve plot goes, ``image_link`` how the page links it."""
     title = "## Does TAG's effect depend on the base?"
@@ -279,7 +339,8 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
         "seed's); `best guided`: the best every-step cell; `no object`: % of episodes that reached neither the "
         "target nor another object (timed out), pooled (each seed's); `w = 1.25 vs w = 1`: scenes the paper's "
         "guidance gained / lost (success, then wrong object), background; `swap`: w = 1 of prob 0.1 against the "
-        "baseline prob 0, scene by scene. p: exact sign test.", "",
+        "baseline prob 0, scene by scene. p: exact sign test.",
+        "",
         "| setting | base | seeds | unguided | best guided | wrong object (w = 1) | no object (w = 1) | "
         "w = 1.25 vs w = 1: success | w = 1.25 vs w = 1: wrong object | baseline (prob 0) | swap vs baseline |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
@@ -288,22 +349,33 @@ def bases_section(bases: dict[str, Path], image: Path | None = None, image_link:
     for setting in SETTINGS:
         lines += [r for b in measured for r in rows[b] if r.startswith(f"| `{setting}` |")]
     non_reading = reading_runs(records, reads=False)
-    lines += ["", "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
-              "discordant scenes; a change counts at p < 0.05):", "", *agreement(measured, non_reading), "",
-              "The same questions over only the training seeds whose runs read their instruction (sensitivity "
-              "ratio 0.3 or more; both arms' runs where a question compares two), so that a difference between "
-              "the bases can be told from a difference in which of their runs learnt to read:", "",
-              *agreement(measured, reading=reading_runs(records)), "",
-              "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?", "",
-              *grounding_lines(records, cells), ""]
+    lines += [
+        "",
+        "Where the bases agree and where they differ, against the paper's claims (exact sign test on the "
+        "discordant scenes; a change counts at p < 0.05):",
+        "",
+        *agreement(measured, non_reading),
+        "",
+        "The same questions over only the training seeds whose runs read their instruction (sensitivity "
+        "ratio 0.3 or more; both arms' runs where a question compares two), so that a difference between "
+        "the bases can be told from a difference in which of their runs learnt to read:",
+        "",
+        *agreement(measured, reading=reading_runs(records)),
+        "",
+        "Does each run read its instruction (sensitivity ratio; yes at 0.3 or more)?",
+        "",
+        *grounding_lines(records, cells),
+        "",
+    ]
     lines += training_lines(bases, records, image, image_link)
     if image is not None and plot_bases(measured, image):
         lines += [f"![success against the guidance scale, per base]({image_link or image})", ""]
     return lines
 
 
-def training_lines(bases: dict[str, Path], records: dict[str, list[dict]], image: Path | None,
-                   image_link: str | None = None) -> list[str]:
+def training_lines(
+    bases: dict[str, Path], records: dict[str, list[dict]], image: Path | None, image_link: str | None = None
+) -> list[str]:
     """Each run's ratio over training (experiment/grounding_curve.py), then the measured runs without one; the
     plot goes beside ``image``, linked beside ``image_link``."""
     curves = [c for d in bases.values() for c in load_curves(Path(d))]
@@ -311,9 +383,12 @@ def training_lines(bases: dict[str, Path], records: dict[str, list[dict]], image
         return []
     have = {c["run"] for c in curves}
     without = sorted(r["run"] for rs in records.values() for r in rs if r["run"] not in have)
-    lines = ["The same ratio at each checkpoint that training kept: is a run below the threshold still rising at "
-             "its last step, or flat?", "",
-             *curve_lines(curves)]
+    lines = [
+        "The same ratio at each checkpoint that training kept: is a run below the threshold still rising at "
+        "its last step, or flat?",
+        "",
+        *curve_lines(curves),
+    ]
     if without:
         lines.append(f"- no curve (training checkpoints gone before it was measured): {', '.join(without)}")
     lines.append("")

@@ -123,17 +123,28 @@ def pool(cells: list[dict]) -> list[CellStats]:
         n = len(episodes)
         mean = sum(scores) / n
         var = sum((s - mean) ** 2 for s in scores) / max(n - 1, 1)
-        out.append(CellStats(
-            setting=setting, prob=prob, scale=scale, mode=mode, n=n,
-            seeds=tuple(sorted(c["train_seed"] for c in group)),
-            counts={k: sum(bool(e[k]) for e in episodes) for k in RATES},
-            per_seed_success={c["train_seed"]: sum(e["is_success"] for e in c["episodes"]) / len(c["episodes"])
-                              for c in group},
-            process_mean=mean, process_half=Z95 * math.sqrt(var / n),
-            outcomes={(c["train_seed"], e["episode_seed"], e["instruction"]): {k: bool(e[k]) for k in RATES}
-                      for c in group for e in c["episodes"]},
-            guided_steps=interval,
-        ))
+        out.append(
+            CellStats(
+                setting=setting,
+                prob=prob,
+                scale=scale,
+                mode=mode,
+                n=n,
+                seeds=tuple(sorted(c["train_seed"] for c in group)),
+                counts={k: sum(bool(e[k]) for e in episodes) for k in RATES},
+                per_seed_success={
+                    c["train_seed"]: sum(e["is_success"] for e in c["episodes"]) / len(c["episodes"]) for c in group
+                },
+                process_mean=mean,
+                process_half=Z95 * math.sqrt(var / n),
+                outcomes={
+                    (c["train_seed"], e["episode_seed"], e["instruction"]): {k: bool(e[k]) for k in RATES}
+                    for c in group
+                    for e in c["episodes"]
+                },
+                guided_steps=interval,
+            )
+        )
     return out
 
 

@@ -120,9 +120,11 @@ def _scene_lines(pairs: list[tuple[CellStats | None, CellStats | None]]) -> list
         each = [paired(a, b, key) for a, b in pairs]
         total = sum(each[1:], each[0])
         sure = sum(p.p_value < 0.05 for p in each)
-        out.append(f"  - Scene by scene, {event} with guidance only in {total.gained} scenes, without only in "
-                   f"{total.lost}, of {total.pairs} over {len(pairs)} settings: exact sign test p = "
-                   f"{total.p_value:.2g} (p < 0.05 in {sure} setting(s) alone).")
+        out.append(
+            f"  - Scene by scene, {event} with guidance only in {total.gained} scenes, without only in "
+            f"{total.lost}, of {total.pairs} over {len(pairs)} settings: exact sign test p = "
+            f"{total.p_value:.2g} (p < 0.05 in {sure} setting(s) alone)."
+        )
     return out
 
 
@@ -135,41 +137,64 @@ def summary(stats: list[CellStats], policy: str) -> list[str]:
         arms = {name: (u, g) for name, (u, g) in arms.items() if u is not None}
         if not arms:
             continue
-        paper = {name: next((c for c in g if c.scale == PAPER_BEST_SCALE and c.mode == STATIC_MODES[0]), None)
-                 for name, (u, g) in arms.items()}
+        paper = {
+            name: next((c for c in g if c.scale == PAPER_BEST_SCALE and c.mode == STATIC_MODES[0]), None)
+            for name, (u, g) in arms.items()
+        }
         base = {name: _baseline(stats, name) for name in arms}
         guide = f"w = {PAPER_BEST_SCALE:g} {STATIC_MODES[0]} vs unguided"
-        lines += [(f"Points of difference, {policy} p={prob:g}; (apart) marks CIs that are apart; `scenes` counts "
-                   "the evaluation scenes where the rate's event happens only with guidance (up) or only without "
-                   "(down): both cells of a training run play the same scenes from the same seeds, so the "
-                   "sign test on those scenes is exact for these trained models, and the per seed differences show "
-                   "how much the models differ."), "",
-                  (f"| setting | guidance ({guide}): success | guidance: wrong object | training with the swap "
-                   "(unguided vs baseline): success | swap: wrong object |"), "|---|---|---|---|---|"]
+        lines += [
+            (
+                f"Points of difference, {policy} p={prob:g}; (apart) marks CIs that are apart; `scenes` counts "
+                "the evaluation scenes where the rate's event happens only with guidance (up) or only without "
+                "(down): both cells of a training run play the same scenes from the same seeds, so the "
+                "sign test on those scenes is exact for these trained models, and the per seed differences show "
+                "how much the models differ."
+            ),
+            "",
+            (
+                f"| setting | guidance ({guide}): success | guidance: wrong object | training with the swap "
+                "(unguided vs baseline): success | swap: wrong object |"
+            ),
+            "|---|---|---|---|---|",
+        ]
         for name, (u, _) in arms.items():
-            lines.append(f"| `{name}` | {_change(u, paper[name], 'is_success', True)} | "
-                         f"{_change(u, paper[name], 'wrong_object', True)} | {_change(base[name], u, 'is_success')} | "
-                         f"{_change(base[name], u, 'wrong_object')} |")
+            lines.append(
+                f"| `{name}` | {_change(u, paper[name], 'is_success', True)} | "
+                f"{_change(u, paper[name], 'wrong_object', True)} | {_change(base[name], u, 'is_success')} | "
+                f"{_change(base[name], u, 'wrong_object')} |"
+            )
         guided = [(u, paper[n]) for n, (u, _) in arms.items()]
         swapped = [(base[n], u) for n, (u, _) in arms.items()]
-        lines += ["",
-                  (f"- **Guidance at the paper's setting** ({guide}): success {_count(guided, 'is_success')}; "
-                   f"wrong object {_count(guided, 'wrong_object', True)} (paper: TAG reduces them)."),
-                  *_scene_lines(guided),
-                  (f"- **Training with the swap** (the paper trains every model with it, so it makes no claim here): "
-                   f"success {_count(swapped, 'is_success')}; wrong object {_count(swapped, 'wrong_object', True)}.")]
+        lines += [
+            "",
+            (
+                f"- **Guidance at the paper's setting** ({guide}): success {_count(guided, 'is_success')}; "
+                f"wrong object {_count(guided, 'wrong_object', True)} (paper: TAG reduces them)."
+            ),
+            *_scene_lines(guided),
+            (
+                f"- **Training with the swap** (the paper trains every model with it, so it makes no claim here): "
+                f"success {_count(swapped, 'is_success')}; wrong object {_count(swapped, 'wrong_object', True)}."
+            ),
+        ]
         sweeps = {name: (u, g) for name, (u, g) in arms.items() if len(g) > 2}
         if sweeps:
-            listed = "; ".join(f"`{name}` {_peak(g).label}: {_change(u, _peak(g), 'is_success')}"
-                               for name, (u, g) in sweeps.items())
-            lines.append(f"- **Best guided cell of each sweep** against unguided (the best of up to "
-                         f"{max(len(g) for _, g in sweeps.values())} cells, a pick that flatters guidance): {listed}.")
+            listed = "; ".join(
+                f"`{name}` {_peak(g).label}: {_change(u, _peak(g), 'is_success')}" for name, (u, g) in sweeps.items()
+            )
+            lines.append(
+                f"- **Best guided cell of each sweep** against unguided (the best of up to "
+                f"{max(len(g) for _, g in sweeps.values())} cells, a pick that flatters guidance): {listed}."
+            )
             curves = [(name, mode, c) for name, (u, g) in sweeps.items() for mode, c in _scale_curves(u, g)]
             peaks = "; ".join(f"`{name}` {mode} {_peak(c).scale:g}" for name, mode, c in curves)
             falls = sum(_falls_off(_peak(c), c[-1]) for _, _, c in curves)
-            lines.append(f"- **Guidance-scale curve** (paper: peaks near {PAPER_BEST_SCALE:g} and falls off at large "
-                         f"scales): peaks at w = {peaks}; at the largest scale success is below the peak with the CIs "
-                         f"apart in {falls} of {len(curves)} curves.")
+            lines.append(
+                f"- **Guidance-scale curve** (paper: peaks near {PAPER_BEST_SCALE:g} and falls off at large "
+                f"scales): peaks at w = {peaks}; at the largest scale success is below the peak with the CIs "
+                f"apart in {falls} of {len(curves)} curves."
+            )
             duels = []
             for _, g in sweeps.values():
                 static = _best(g, STATIC_MODES)
@@ -178,16 +203,25 @@ def summary(stats: list[CellStats], policy: str) -> list[str]:
                     duels.append((static, realtime))
             if duels:
                 d = [100 * (s.rate("is_success") - r.rate("is_success")) for s, r in duels]
-                lines.append(f"- **Static against real-time uncond images** (paper: static better), the best cell of "
-                             f"each: static higher in {sum(x > 0 for x in d)}, tied in {sum(x == 0 for x in d)}, lower "
-                             f"in {sum(x < 0 for x in d)} of {len(duels)} sweeps; the CIs apart in "
-                             f"{sum(apart(s, r, 'is_success') for s, r in duels)}.")
+                lines.append(
+                    f"- **Static against real-time uncond images** (paper: static better), the best cell of "
+                    f"each: static higher in {sum(x > 0 for x in d)}, tied in {sum(x == 0 for x in d)}, lower "
+                    f"in {sum(x < 0 for x in d)} of {len(duels)} sweeps; the CIs apart in "
+                    f"{sum(apart(s, r, 'is_success') for s, r in duels)}."
+                )
         lines.append("")
     if not lines:
         return []
-    return ["## Summary", "", *lines,
-            ("Per setting in full under [Against the paper's claims](#against-the-papers-claims). Per seed "
-             "differences pair the two cells' common training seeds."), ""]
+    return [
+        "## Summary",
+        "",
+        *lines,
+        (
+            "Per setting in full under [Against the paper's claims](#against-the-papers-claims). Per seed "
+            "differences pair the two cells' common training seeds."
+        ),
+        "",
+    ]
 
 
 def comparison(stats: list[CellStats], policy: str) -> list[str]:
@@ -199,13 +233,15 @@ def comparison(stats: list[CellStats], policy: str) -> list[str]:
             unguided, guided = _arm(stats, setting, prob)
             if unguided is None or not guided:
                 continue
-            lines.append(f"**`{setting}`, {policy} p={prob:g}** (unguided success "
-                         f"{100 * unguided.rate('is_success'):.1f}%):")
+            lines.append(
+                f"**`{setting}`, {policy} p={prob:g}** (unguided success {100 * unguided.rate('is_success'):.1f}%):"
+            )
             for mode, curve in _scale_curves(unguided, guided):
                 peak, big = _peak(curve), curve[-1]
                 lo, hi = peak.interval("is_success")
-                vs_unguided = "" if peak is unguided else (
-                    f"; against unguided, {overlap(unguided, peak, 'is_success')}")
+                vs_unguided = (
+                    "" if peak is unguided else (f"; against unguided, {overlap(unguided, peak, 'is_success')}")
+                )
                 lines.append(
                     f"- {mode}: success peaks at w = {peak.scale:g} ({100 * peak.rate('is_success'):.1f}%, CI "
                     f"{100 * lo:.0f}-{100 * hi:.0f}; paper: about {PAPER_BEST_SCALE}){vs_unguided}; "
@@ -231,13 +267,25 @@ def comparison(stats: list[CellStats], policy: str) -> list[str]:
                     f"{_unmatched(base, unguided, policy)}."
                 )
             wrong = [] if base is None else [f"baseline {pct(base, 'wrong_object')}"]
-            swap = "" if base is None else (f" (training with the swap: {points(base, unguided, 'wrong_object')}"
-                                            f"{_unmatched(base, unguided, policy)})")
-            wrong += [f"{policy} unguided {pct(unguided, 'wrong_object')}{swap}",
-                      (f"at its most successful guided cell ({best.label}) {pct(best, 'wrong_object')} "
-                       f"(guidance: {points(unguided, best, 'wrong_object')})")]
+            swap = (
+                ""
+                if base is None
+                else (
+                    f" (training with the swap: {points(base, unguided, 'wrong_object')}"
+                    f"{_unmatched(base, unguided, policy)})"
+                )
+            )
+            wrong += [
+                f"{policy} unguided {pct(unguided, 'wrong_object')}{swap}",
+                (
+                    f"at its most successful guided cell ({best.label}) {pct(best, 'wrong_object')} "
+                    f"(guidance: {points(unguided, best, 'wrong_object')})"
+                ),
+            ]
             lines.append(f"- Wrong-object executions: {'; '.join(wrong)}. Paper: TAG reduces them.")
             lines.append("")
-    empty = ("Not enough cells yet to compare: each claim needs an unguided TAG cell and a guided one "
-             "(two guided scales of a mode for the guidance-scale curve).")
+    empty = (
+        "Not enough cells yet to compare: each claim needs an unguided TAG cell and a guided one "
+        "(two guided scales of a mode for the guidance-scale curve)."
+    )
     return lines or [empty, ""]

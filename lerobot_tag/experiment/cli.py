@@ -13,7 +13,6 @@ without ``--config_path`` never writes into a committed recipe's results or page
     lerobot-tag-experiment --stages='[eval,report]' --eval.suite_settings='[d6,camera]'
 """
 
-
 import json
 import logging
 import platform
@@ -117,14 +116,18 @@ class ExperimentConfig:
         if bad:
             raise ValueError(f"bases={list(self.bases)}: each key is a policy type, one of {list(POLICY_TYPES)}.")
         if self.counterfactual_source not in BACKGROUND_SOURCES:
-            raise ValueError(f"counterfactual_source={self.counterfactual_source!r}: use one of "
-                             f"{list(BACKGROUND_SOURCES)} (render: exact; telea, ns: OpenCV inpainting).")
+            raise ValueError(
+                f"counterfactual_source={self.counterfactual_source!r}: use one of "
+                f"{list(BACKGROUND_SOURCES)} (render: exact; telea, ns: OpenCV inpainting)."
+            )
         parse_setting(self.train_setting)
         for setting in self.attention_settings:
             parse_setting(setting)
         if self.attention_dir and self.counterfactual_source != "render":
-            raise ValueError(f"attention_dir with counterfactual_source={self.counterfactual_source!r}: the attention "
-                             "tool guides with the exact background only; leave attention_dir empty for this arm.")
+            raise ValueError(
+                f"attention_dir with counterfactual_source={self.counterfactual_source!r}: the attention "
+                "tool guides with the exact background only; leave attention_dir empty for this arm."
+            )
         self.eval.cells(TrainRun(0.1, 0))  # validates settings and modes before anything runs
 
     @property
@@ -168,14 +171,24 @@ class ExperimentConfig:
     def train_args(self, run: TrainRun) -> list[str]:
         t = self.train
         return [
-            f"--policy.type={run.policy_type}", "--policy.model_size=tiny", "--policy.device=cpu",
-            "--policy.push_to_hub=false", f"--policy.chunk_size={t.chunk_size}",
-            f"--policy.n_action_steps={t.n_action_steps}", f"--policy.optimizer_lr={t.lr}",
-            f"--policy.scheduler_warmup_steps={t.warmup_steps}", f"--policy.scheduler_decay_steps={t.steps}",
+            f"--policy.type={run.policy_type}",
+            "--policy.model_size=tiny",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            f"--policy.chunk_size={t.chunk_size}",
+            f"--policy.n_action_steps={t.n_action_steps}",
+            f"--policy.optimizer_lr={t.lr}",
+            f"--policy.scheduler_warmup_steps={t.warmup_steps}",
+            f"--policy.scheduler_decay_steps={t.steps}",
             f"--policy.counterfactual_prob={run.counterfactual_prob}",
-            f"--dataset.repo_id={self.repo_id}", f"--dataset.root={self.dataset_root}",
-            f"--batch_size={t.batch_size}", f"--save_freq={t.save_freq}", "--log_freq=100",
-            f"--num_workers={t.num_workers}", f"--seed={run.seed}", "--wandb.enable=false",
+            f"--dataset.repo_id={self.repo_id}",
+            f"--dataset.root={self.dataset_root}",
+            f"--batch_size={t.batch_size}",
+            f"--save_freq={t.save_freq}",
+            "--log_freq=100",
+            f"--num_workers={t.num_workers}",
+            f"--seed={run.seed}",
+            "--wandb.enable=false",
         ]
 
 
@@ -207,16 +220,31 @@ def run_sensitivity_stage(cfg: ExperimentConfig) -> None:
         source = provenance.checkpoint(ckpt, Path(cfg.output_dir))
         if _evaluated_from(path, source["checkpoint"]["sha256"]):
             continue
-        result = measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES, seed=cfg.eval_seed,
-                         background_source=cfg.counterfactual_source)
-        commands.write_json_atomic(path, {
-            "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
-            "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source, **result,
-            "provenance": {"status": "recorded", **source, **environment()},
-        })
-        logger.info("%s %s its instruction (change %.2f of the chunk norm)", run.name,
-                    "reads" if result["grounds"] else "does NOT read",
-                    result["instruction_change"] / result["chunk_norm"])
+        result = measure(
+            str(ckpt),
+            image_size=cfg.image_size,
+            episodes=SENSITIVITY_EPISODES,
+            seed=cfg.eval_seed,
+            background_source=cfg.counterfactual_source,
+        )
+        commands.write_json_atomic(
+            path,
+            {
+                "run": run.name,
+                "policy_type": run.policy_type,
+                "counterfactual_prob": run.counterfactual_prob,
+                "train_seed": run.seed,
+                "counterfactual_source": cfg.counterfactual_source,
+                **result,
+                "provenance": {"status": "recorded", **source, **environment()},
+            },
+        )
+        logger.info(
+            "%s %s its instruction (change %.2f of the chunk norm)",
+            run.name,
+            "reads" if result["grounds"] else "does NOT read",
+            result["instruction_change"] / result["chunk_norm"],
+        )
     for run in cfg.runs:
         run_sensitivity_curve(cfg, run, measure, environment)
 
@@ -228,16 +256,34 @@ def run_sensitivity_curve(cfg: ExperimentConfig, run: TrainRun, measure, environ
     checkpoints = training_checkpoints(cfg.train_dir(run))
     if not checkpoints:
         return
-    header = {"run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
-              "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
-              "episodes": SENSITIVITY_EPISODES, "first_episode_seed": cfg.eval_seed}
+    header = {
+        "run": run.name,
+        "policy_type": run.policy_type,
+        "counterfactual_prob": run.counterfactual_prob,
+        "train_seed": run.seed,
+        "counterfactual_source": cfg.counterfactual_source,
+        "episodes": SENSITIVITY_EPISODES,
+        "first_episode_seed": cfg.eval_seed,
+    }
     final = sensitivity_path(cfg, run)  # the same episodes: its checkpoint's point is not measured again
     # guidance scales are not needed for the ratio: w = 1 only, with the black uncond (no extra rendering)
-    measure_curve(Path(cfg.results_dir) / run.name / CURVE_FILE, header, checkpoints,
-                  lambda ckpt: measure(str(ckpt), image_size=cfg.image_size, episodes=SENSITIVITY_EPISODES,
-                                       seed=cfg.eval_seed, scales=(), modes=("black",),
-                                       background_source=cfg.counterfactual_source),
-                  Path(cfg.output_dir), environment, json.loads(final.read_text()) if final.is_file() else None)
+    measure_curve(
+        Path(cfg.results_dir) / run.name / CURVE_FILE,
+        header,
+        checkpoints,
+        lambda ckpt: measure(
+            str(ckpt),
+            image_size=cfg.image_size,
+            episodes=SENSITIVITY_EPISODES,
+            seed=cfg.eval_seed,
+            scales=(),
+            modes=("black",),
+            background_source=cfg.counterfactual_source,
+        ),
+        Path(cfg.output_dir),
+        environment,
+        json.loads(final.read_text()) if final.is_file() else None,
+    )
 
 
 def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cell, env: dict) -> None:
@@ -251,24 +297,53 @@ def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cel
     if cfg.inpainted and cell.reads_background:
         streams.append(f"--env.background_source={cfg.counterfactual_source}")
     info, episodes = commands.evaluate(
-        ckpt, eval_dir, setting.env_args(cfg.image_size) + streams, cell.policy_args(),
-        cfg.eval_episodes, cfg.eval_batch_size, cfg.eval_seed,
+        ckpt,
+        eval_dir,
+        setting.env_args(cfg.image_size) + streams,
+        cell.policy_args(),
+        cfg.eval_episodes,
+        cfg.eval_batch_size,
+        cfg.eval_seed,
         out / "logs" / "eval" / run.name / f"{setting.name}_{cell.name}.log",
     )
-    commands.write_json_atomic(result_path(cfg, run, setting.name, cell.name), {
-        "run": run.name, "policy_type": run.policy_type, "counterfactual_prob": run.counterfactual_prob,
-        "train_seed": run.seed, "counterfactual_source": cfg.counterfactual_source,
-        "train_steps": cfg.train.steps, "setting": asdict(setting),
-        "guidance_scale": cell.guidance_scale,
-        "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
-        "guidance_interval": cell.interval_bounds,
-        "interval": cell.interval if cell.guidance_scale != 1 else "all", "schedule_sweep": cell.schedule,
-        "eval_seed": cfg.eval_seed, "n_episodes": len(episodes),
-        "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
-        "eval_s": round(time.time() - t0, 1), "machine": platform.machine(), "provenance": source,
-        "episodes": [{k: e[k] for k in ("episode_seed", "instruction", "steps", "is_success", "wrong_object",
-                                        "near_miss", "process_score")} for e in episodes],
-    })
+    commands.write_json_atomic(
+        result_path(cfg, run, setting.name, cell.name),
+        {
+            "run": run.name,
+            "policy_type": run.policy_type,
+            "counterfactual_prob": run.counterfactual_prob,
+            "train_seed": run.seed,
+            "counterfactual_source": cfg.counterfactual_source,
+            "train_steps": cfg.train.steps,
+            "setting": asdict(setting),
+            "guidance_scale": cell.guidance_scale,
+            "uncond_mode": cell.uncond_mode if cell.guidance_scale != 1 else None,
+            "guidance_interval": cell.interval_bounds,
+            "interval": cell.interval if cell.guidance_scale != 1 else "all",
+            "schedule_sweep": cell.schedule,
+            "eval_seed": cfg.eval_seed,
+            "n_episodes": len(episodes),
+            "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},
+            "eval_s": round(time.time() - t0, 1),
+            "machine": platform.machine(),
+            "provenance": source,
+            "episodes": [
+                {
+                    k: e[k]
+                    for k in (
+                        "episode_seed",
+                        "instruction",
+                        "steps",
+                        "is_success",
+                        "wrong_object",
+                        "near_miss",
+                        "process_score",
+                    )
+                }
+                for e in episodes
+            ],
+        },
+    )
 
 
 def run_attention_stage(cfg: ExperimentConfig) -> None:
@@ -285,18 +360,29 @@ def run_attention_stage(cfg: ExperimentConfig) -> None:
             logger.warning("skipping the attention of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
         if run.policy_type not in LAYOUTS:
-            logger.warning("skipping the attention of %s: %s has no attention capture (docs/attention.md)",
-                           run.name, run.policy_type)
+            logger.warning(
+                "skipping the attention of %s: %s has no attention capture (docs/attention.md)",
+                run.name,
+                run.policy_type,
+            )
             continue
         recorded = out / "run.json"
         sha = provenance.sha256_file(ckpt / "model.safetensors")
         if recorded.is_file() and json.loads(recorded.read_text()).get("policy_sha256") != sha:
             logger.warning("%s: %s measured another checkpoint; measuring %s again", run.name, out, ckpt)
             shutil.rmtree(out)
-        run_attention(AttentionConfig(policy_path=str(ckpt), settings=list(cfg.attention_settings),
-                                      first_seed=cfg.eval_seed, num_scenes=cfg.attention_scenes,
-                                      image_size=cfg.image_size, experiment_run=run.name, output_dir=str(out),
-                                      torch_threads=1))
+        run_attention(
+            AttentionConfig(
+                policy_path=str(ckpt),
+                settings=list(cfg.attention_settings),
+                first_seed=cfg.eval_seed,
+                num_scenes=cfg.attention_scenes,
+                image_size=cfg.image_size,
+                experiment_run=run.name,
+                output_dir=str(out),
+                torch_threads=1,
+            )
+        )
 
 
 def run_eval_stage(cfg: ExperimentConfig) -> None:
@@ -320,8 +406,13 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
         missing = [(s, c, p) for s, c, p in missing if not _evaluated_from(p, sha)]
         stale = sum(p.is_file() for *_, p in missing)
         if stale:
-            logger.warning("%s: %d cells come from another checkpoint than %s (sha256 %s...) and are evaluated "
-                           "again", run.name, stale, ckpt, sha[:12])
+            logger.warning(
+                "%s: %d cells come from another checkpoint than %s (sha256 %s...) and are evaluated again",
+                run.name,
+                stale,
+                ckpt,
+                sha[:12],
+            )
         todo += [(run, ckpt, s, c) for s, c, _ in missing]
     if not todo:
         return
@@ -329,8 +420,10 @@ def run_eval_stage(cfg: ExperimentConfig) -> None:
     # Threads only wait: each cell's work is its own lerobot-eval process. A cell is submitted only when one
     # has finished cleanly, so no cell starts after a failure.
     queue = iter(todo)
-    with ThreadPoolExecutor(max_workers=cfg.eval_workers) as pool, \
-            tqdm(total=len(todo), desc="eval cells", unit="cell") as bar:
+    with (
+        ThreadPoolExecutor(max_workers=cfg.eval_workers) as pool,
+        tqdm(total=len(todo), desc="eval cells", unit="cell") as bar,
+    ):
         running = {pool.submit(evaluate_cell, cfg, *item, env) for item in islice(queue, cfg.eval_workers)}
         while running:
             done, running = wait(running, return_when=FIRST_COMPLETED)
@@ -347,20 +440,34 @@ def experiment(cfg: ExperimentConfig) -> None:
     out = Path(cfg.output_dir)
     if "record" in cfg.stages:
         setting = parse_setting(cfg.train_setting)
-        commands.record(cfg.recorded_root, cfg.repo_id, setting.env_args(cfg.image_size)[1:], cfg.num_episodes,
-                        cfg.noise_std, cfg.record_seed, out / "logs" / f"record_{cfg.train_setting}.log",
-                        cfg.stream_storage, target_mask=cfg.inpainted)
+        commands.record(
+            cfg.recorded_root,
+            cfg.repo_id,
+            setting.env_args(cfg.image_size)[1:],
+            cfg.num_episodes,
+            cfg.noise_std,
+            cfg.record_seed,
+            out / "logs" / f"record_{cfg.train_setting}.log",
+            cfg.stream_storage,
+            target_mask=cfg.inpainted,
+        )
         if cfg.inpainted:
-            commands.inpaint(cfg.recorded_root, cfg.repo_id, cfg.dataset_root, cfg.counterfactual_source,
-                             out / "logs" / f"inpaint_{cfg.train_setting}.log")
+            commands.inpaint(
+                cfg.recorded_root,
+                cfg.repo_id,
+                cfg.dataset_root,
+                cfg.counterfactual_source,
+                out / "logs" / f"inpaint_{cfg.train_setting}.log",
+            )
     if "train" in cfg.stages:
         for run in cfg.runs:
             kept = cfg.kept_checkpoint(run)
             if commands.has_weights(kept):
                 logger.info("%s: trained already, kept at %s", run.name, kept)
                 continue
-            done = commands.train(cfg.train_dir(run), cfg.train.steps, cfg.train_args(run),
-                                  out / "logs" / f"train_{run.name}.log")
+            done = commands.train(
+                cfg.train_dir(run), cfg.train.steps, cfg.train_args(run), out / "logs" / f"train_{run.name}.log"
+            )
             if kept is not None:
                 commands.archive(done, kept)
     if "sensitivity" in cfg.stages:
@@ -379,8 +486,13 @@ def experiment(cfg: ExperimentConfig) -> None:
             from ..attention.report import write_report as write_attention_report
 
             command = "python -m lerobot_tag.attention.report " + " ".join(str(f) for f in folders)
-            write_attention_report(folders, Path(cfg.docs_path).parent / ATTENTION_PAGE, Path(cfg.images_dir),
-                                   Path(cfg.results_dir), command)
+            write_attention_report(
+                folders,
+                Path(cfg.docs_path).parent / ATTENTION_PAGE,
+                Path(cfg.images_dir),
+                Path(cfg.results_dir),
+                command,
+            )
 
 
 def main() -> None:

@@ -36,8 +36,17 @@ def dataset_ready(root: Path) -> bool:
     return (root / "meta" / "info.json").is_file()
 
 
-def record(root: Path, repo_id: str, env_args: list[str], num_episodes: int, noise_std: float, seed: int,
-           log: Path, stream_storage: str = "sidecar", target_mask: bool = False) -> None:
+def record(
+    root: Path,
+    repo_id: str,
+    env_args: list[str],
+    num_episodes: int,
+    noise_std: float,
+    seed: int,
+    log: Path,
+    stream_storage: str = "sidecar",
+    target_mask: bool = False,
+) -> None:
     """Scripted-expert demonstrations with the ``_erased`` stream of the front camera (what the swap step
     reads), and with ``target_mask`` its target mask too (what inpainting needs)."""
     if dataset_ready(root):
@@ -46,11 +55,21 @@ def record(root: Path, repo_id: str, env_args: list[str], num_episodes: int, noi
             return
     resume = ["--resume=true"] if dataset_ready(root) else []
     run_cli(
-        [str(BIN / "lerobot-tag-record"), *env_args, "--counterfactual=false", "--env.erased=true",
-         *(["--env.target_mask=true"] if target_mask else []), "--env.stream_cameras=[front]",
-         f"--num_episodes={num_episodes}", f"--noise_std={noise_std}",
-         f"--stream_storage={stream_storage}", f"--root={root}", f"--repo_id={repo_id}", f"--seed={seed}",
-         *resume],
+        [
+            str(BIN / "lerobot-tag-record"),
+            *env_args,
+            "--counterfactual=false",
+            "--env.erased=true",
+            *(["--env.target_mask=true"] if target_mask else []),
+            "--env.stream_cameras=[front]",
+            f"--num_episodes={num_episodes}",
+            f"--noise_std={noise_std}",
+            f"--stream_storage={stream_storage}",
+            f"--root={root}",
+            f"--repo_id={repo_id}",
+            f"--seed={seed}",
+            *resume,
+        ],
         log,
     )
 
@@ -64,10 +83,20 @@ def inpaint(source: Path, repo_id: str, root: Path, method: str, log: Path) -> N
     if (root / REPORT_NAME).is_file():
         return
     run_cli(
-        [str(BIN / "lerobot-tag-synthesize"), f"--dataset.repo_id={repo_id}", f"--dataset.root={source}",
-         f"--output.root={root}", f"--output.repo_id={repo_id}", "--cameras=front", "--masks=dataset",
-         "--streams=erased", f"--inpaint.backend={method}", "--verify.enabled=false",
-         "--output.stream_storage=sidecar", "--output.copy_source=true"],
+        [
+            str(BIN / "lerobot-tag-synthesize"),
+            f"--dataset.repo_id={repo_id}",
+            f"--dataset.root={source}",
+            f"--output.root={root}",
+            f"--output.repo_id={repo_id}",
+            "--cameras=front",
+            "--masks=dataset",
+            "--streams=erased",
+            f"--inpaint.backend={method}",
+            "--verify.enabled=false",
+            "--output.stream_storage=sidecar",
+            "--output.copy_source=true",
+        ],
         log,
     )
 
@@ -116,19 +145,36 @@ def train(train_dir: Path, steps: int, train_args: list[str], log: Path) -> Path
     return done
 
 
-def evaluate(checkpoint: Path, eval_dir: Path, env_args: list[str], policy_args: list[str], n_episodes: int,
-             batch_size: int, seed: int, log: Path) -> tuple[dict, list[dict]]:
+def evaluate(
+    checkpoint: Path,
+    eval_dir: Path,
+    env_args: list[str],
+    policy_args: list[str],
+    n_episodes: int,
+    batch_size: int,
+    seed: int,
+    log: Path,
+) -> tuple[dict, list[dict]]:
     """``lerobot-eval`` on held-out seeds; returns its ``eval_info.json`` and the env's per-episode
     grounding metrics (``--env.metrics_path``), the episodes lerobot-eval started only."""
     shutil.rmtree(eval_dir, ignore_errors=True)
     eval_dir.mkdir(parents=True)
     metrics = eval_dir / "metrics.jsonl"
     run_cli(
-        [str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", "--policy.device=cpu", *policy_args,
-         *env_args, f"--env.metrics_path={metrics}", f"--eval.n_episodes={n_episodes}",
-         f"--eval.batch_size={min(batch_size, n_episodes)}",
-         # one process: async envs start a renderer per env, far slower on a few cores
-         "--eval.use_async_envs=false", f"--seed={seed}", f"--output_dir={eval_dir}"],
+        [
+            str(BIN / "lerobot-eval"),
+            f"--policy.path={checkpoint}",
+            "--policy.device=cpu",
+            *policy_args,
+            *env_args,
+            f"--env.metrics_path={metrics}",
+            f"--eval.n_episodes={n_episodes}",
+            f"--eval.batch_size={min(batch_size, n_episodes)}",
+            # one process: async envs start a renderer per env, far slower on a few cores
+            "--eval.use_async_envs=false",
+            f"--seed={seed}",
+            f"--output_dir={eval_dir}",
+        ],
         log,
     )
     info = json.loads((eval_dir / "eval_info.json").read_text())

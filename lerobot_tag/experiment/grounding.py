@@ -32,19 +32,33 @@ def grounding_section(results_dir: Path, command: str, runs: list[str] = ()) -> 
     title = "## Does each run read its instruction?"
     records = load_sensitivity(results_dir)
     unmeasured = unmeasured_runs(records, runs)
-    missing = [f"Not measured: {', '.join(unmeasured)} (no record: the sensitivity stage measures a run while its "
-               "checkpoint exists; a run whose checkpoint was lost cannot be measured, since a retrain is another "
-               "checkpoint than its cells').", ""] if unmeasured else []
+    missing = (
+        [
+            f"Not measured: {', '.join(unmeasured)} (no record: the sensitivity stage measures a run while its "
+            "checkpoint exists; a run whose checkpoint was lost cannot be measured, since a retrain is another "
+            "checkpoint than its cells').",
+            "",
+        ]
+        if unmeasured
+        else []
+    )
     if not records:
-        return [title, "", f"Not measured yet: `{command} --stages='[sensitivity,report]'` measures every trained run.",
-                "", *missing]
+        return [
+            title,
+            "",
+            f"Not measured yet: `{command} --stages='[sensitivity,report]'` measures every trained run.",
+            "",
+            *missing,
+        ]
     lines = [
-        title, "",
+        title,
+        "",
         "For the first observation of 20 held-out reach scenes (3 distractors), the first action chunk with the "
         "instruction as given and with a distractor of the scene named instead, from the same noise (`python -m "
         "lerobot_tag.experiment.sensitivity`). A run reads its instruction when naming the distractor moves the "
         f"chunk by at least {GROUNDING_RATIO} of its norm. A run that does not is near chance whatever guidance does; "
-        "its cells are pooled with the others' in this page's tables, so read the per-seed columns.", "",
+        "its cells are pooled with the others' in this page's tables, so read the per-seed columns.",
+        "",
         "| run | policy | counterfactual prob | seed | chunk norm | distractor named | ratio | reads it | checkpoint |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -54,8 +68,12 @@ def grounding_section(results_dir: Path, command: str, runs: list[str] = ()) -> 
         lines.append(
             f"| {r['run']} | {r['policy_type']} | {r['counterfactual_prob']:g} | {r['train_seed']} | "
             f"{r['chunk_norm']:.2f} | {r['instruction_change']:.2f} | {ratio:.2f} | "
-            f"{'yes' if r['grounds'] else '**no**'} | {f'`{sha[:12]}`' if sha else 'unrecorded'} |")
+            f"{'yes' if r['grounds'] else '**no**'} | {f'`{sha[:12]}`' if sha else 'unrecorded'} |"
+        )
     curves = curve_lines(load_curves(results_dir))
-    over_training = ["", "The ratio at each checkpoint that training kept (`sensitivity_curve.json`):", "",
-                     *curves] if curves else []
+    over_training = (
+        ["", "The ratio at each checkpoint that training kept (`sensitivity_curve.json`):", "", *curves]
+        if curves
+        else []
+    )
     return lines + over_training + ["", *missing]

@@ -29,8 +29,15 @@ def training_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
     return sorted((int(p.name), p / "pretrained_model") for p in done if commands.has_weights(p / "pretrained_model"))
 
 
-def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]], measure, output_dir: Path,
-                  environment: Callable[[], dict], known: dict | None = None) -> dict:
+def measure_curve(
+    path: Path,
+    header: dict,
+    checkpoints: list[tuple[int, Path]],
+    measure,
+    output_dir: Path,
+    environment: Callable[[], dict],
+    known: dict | None = None,
+) -> dict:
     """The curve in ``path`` brought up to date with ``checkpoints``: a step whose checkpoint is unchanged keeps its
     point, any other is measured with ``measure(pretrained_model) -> sensitivity result``. Each point records its
     own provenance (checkpoint, then ``environment()``: software, commit, machine; called only when a point is
@@ -45,8 +52,11 @@ def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]],
     old = json.loads(path.read_text()) if path.is_file() else {}
     points = {p["step"]: p for p in old.get("points", [])}
     hashed = [(step, ckpt, provenance.checkpoint(ckpt, output_dir)) for step, ckpt in checkpoints]
-    todo = [(s, c, src) for s, c, src in hashed
-            if provenance.checkpoint_sha(points.get(s, {})) != src["checkpoint"]["sha256"]]
+    todo = [
+        (s, c, src)
+        for s, c, src in hashed
+        if provenance.checkpoint_sha(points.get(s, {})) != src["checkpoint"]["sha256"]
+    ]
     changed = {s for s, _, _ in todo}
     if changed & points.keys():  # a kept step's checkpoint changed: another training, so keep only confirmed points
         on_disk = {s for s, _, _ in hashed}
@@ -62,9 +72,13 @@ def measure_curve(path: Path, header: dict, checkpoints: list[tuple[int, Path]],
             result, measured = known, {**known["provenance"], **source, "from": "sensitivity.json"}
         else:
             result, measured = measure(ckpt), {"status": "recorded", **source, **environment()}
-        points[step] = {"step": step, "chunk_norm": result["chunk_norm"],
-                        "instruction_change": result["instruction_change"], "grounds": result["grounds"],
-                        "provenance": measured}
+        points[step] = {
+            "step": step,
+            "chunk_norm": result["chunk_norm"],
+            "instruction_change": result["instruction_change"],
+            "grounds": result["grounds"],
+            "provenance": measured,
+        }
         commands.write_json_atomic(path, curve())
     return curve()
 
@@ -85,8 +99,9 @@ def curve_lines(curves: list[dict]) -> list[str]:
     for c in curves:
         pts = ratios(c)
         if pts:
-            lines.append(f"- {c['run']}: {', '.join(f'{r:.2f}' for _, r in pts)} "
-                         f"(steps {', '.join(str(s) for s, _ in pts)})")
+            lines.append(
+                f"- {c['run']}: {', '.join(f'{r:.2f}' for _, r in pts)} (steps {', '.join(str(s) for s, _ in pts)})"
+            )
     return lines
 
 
@@ -104,8 +119,14 @@ def plot_curves(curves: list[dict], path: Path, threshold: float) -> bool:
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for c in curves:
         steps, values = zip(*ratios(c), strict=True)
-        ax.plot(steps, values, marker="o", color=colours[c["policy_type"]],
-                linestyle="-" if c["counterfactual_prob"] > 0 else "--", label=c["run"])
+        ax.plot(
+            steps,
+            values,
+            marker="o",
+            color=colours[c["policy_type"]],
+            linestyle="-" if c["counterfactual_prob"] > 0 else "--",
+            label=c["run"],
+        )
     ax.axhline(threshold, color="gray", linestyle=":", label=f"threshold {threshold}")
     ax.set_xlabel("training step")
     ax.set_ylabel("distractor named / chunk norm")

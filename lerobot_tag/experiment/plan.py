@@ -33,12 +33,16 @@ class Setting:
         """What the scenes hold, for a report: distractors, which words are named, the suite."""
         palette = parse_task(self.task)[1]
         if palette == "lookalike":
-            scene = (f"{self.num_distractors} look-alike distractors (the target's colour in the other size, "
-                     f"then near colours); the instruction names a size and any of {len(COLORS)} colours")
+            scene = (
+                f"{self.num_distractors} look-alike distractors (the target's colour in the other size, "
+                f"then near colours); the instruction names a size and any of {len(COLORS)} colours"
+            )
         elif palette == "near":
             targets = ", ".join(TARGET_COLORS)
-            scene = (f"{self.num_distractors} distractors, the target's near colours first (e.g. red: orange, "
-                     f"pink); the target is {targets} (the training words)")
+            scene = (
+                f"{self.num_distractors} distractors, the target's near colours first (e.g. red: orange, "
+                f"pink); the target is {targets} (the training words)"
+            )
         else:
             targets = ", ".join(plain_targets(self.num_distractors))
             scene = f"{self.num_distractors} distractors in distinct colours; the target is {targets}"
@@ -186,8 +190,12 @@ class EvalPlan:
                 out += [(parse_setting(name), c) for c in suite]
         every = grid_cells([1.0, *self.interval_scales], [self.interval_mode])
         schedules = [Cell(c.guidance_scale, c.uncond_mode, schedule=True) for c in every]
-        schedules += [Cell(c.guidance_scale, c.uncond_mode, i, schedule=True) for c in every
-                      if c.guidance_scale != 1.0 for i in self.intervals]
+        schedules += [
+            Cell(c.guidance_scale, c.uncond_mode, i, schedule=True)
+            for c in every
+            if c.guidance_scale != 1.0
+            for i in self.intervals
+        ]
         for name in self.interval_settings:
             have = {c.name for s, c in out if s.name == name}
             out += [(parse_setting(name), c) for c in schedules if c.name not in have]

@@ -64,21 +64,28 @@ def git_state(repo: Path, package: bool = False) -> dict:
     with ``package``, also whether the package's own files (untracked ones too) do: the code that made the
     numbers is that commit's only if not. Every caller records numbers with it, so a dirty state is warned of
     here: the state is read once, when recording starts, and committing later does not clear the mark."""
+
     def git(*args: str) -> str:
-        return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True,
-                              timeout=30).stdout.strip()
+        return subprocess.run(
+            ["git", "-C", str(repo), *args], check=True, capture_output=True, text=True, timeout=30
+        ).stdout.strip()
+
     try:
-        state = {"commit": git("rev-parse", "HEAD"),
-                 "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+        state = {
+            "commit": git("rev-parse", "HEAD"),
+            "dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
+        }
         if package:
             package_dir = str(Path(__file__).resolve().parents[1])
             state["package_dirty"] = bool(git("status", "--porcelain", "--", package_dir))
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None, **({"package_dirty": None} if package else {})}
     if state["dirty"] or state.get("package_dirty"):
-        logger.warning("the checkout differs from commit %s: the numbers recorded now will be marked dirty "
-                       "(not reproducible from a commit). Commit or stash the changes, then rerun.",
-                       state["commit"][:10])
+        logger.warning(
+            "the checkout differs from commit %s: the numbers recorded now will be marked dirty "
+            "(not reproducible from a commit). Commit or stash the changes, then rerun.",
+            state["commit"][:10],
+        )
     return state
 
 
@@ -96,8 +103,9 @@ def eval_threads() -> int | None:
     """``torch.get_num_threads()`` in a child of this interpreter with this environment: what the
     ``lerobot-eval`` subprocess (same venv, same environment, no thread setting of its own) gets."""
     try:
-        out = subprocess.run([sys.executable, "-c", _THREADS], check=True, capture_output=True, text=True,
-                             env=os.environ, timeout=120)
+        out = subprocess.run(
+            [sys.executable, "-c", _THREADS], check=True, capture_output=True, text=True, env=os.environ, timeout=120
+        )
         return int(out.stdout.split()[-1])
     except (OSError, subprocess.SubprocessError, ValueError, IndexError):
         return None
@@ -110,8 +118,10 @@ def environment() -> dict:
         "git": git_state(Path(__file__).resolve().parent),
         "cpu": cpu_model(),
         "torch_threads": eval_threads(),
-        "torch_threads_how": ("torch.get_num_threads() in a child process of the evaluating interpreter, same "
-                              f"environment (OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')})"),
+        "torch_threads_how": (
+            "torch.get_num_threads() in a child process of the evaluating interpreter, same "
+            f"environment (OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')})"
+        ),
     }
 
 
@@ -164,8 +174,14 @@ def describe(cell: dict) -> dict[str, str]:
         "checkpoint": short(checkpoint_sha(cell)) + later,
         "train config": short(p.get("train_config_sha256")),
         "software": known(p.get("software"), lambda s: ", ".join(f"{k} {v}" for k, v in s.items())),
-        "commit": known(git, lambda g: "not a git checkout" if g.get("commit") is None else
-                        f"`{g['commit'][:10]}`" + (" (dirty)" if g.get("dirty") else "")),
+        "commit": known(
+            git,
+            lambda g: (
+                "not a git checkout"
+                if g.get("commit") is None
+                else f"`{g['commit'][:10]}`" + (" (dirty)" if g.get("dirty") else "")
+            ),
+        ),
         "CPU": known(p.get("cpu"), str),
         "torch threads": known(p.get("torch_threads"), str),
     }

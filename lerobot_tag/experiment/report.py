@@ -43,17 +43,21 @@ ATTENTION_PAGE = "attention.md"  # beside the results page, written by the repor
 def _row(s: CellStats, first: str) -> str:
     rates = " | ".join(s.fmt(k) for k in RATES)
     seeds = ", ".join(f"{100 * s.per_seed_success[k]:.0f}" for k in s.seeds)
-    return (f"| {first} | {rates} | {s.process_mean:.2f} ± {s.process_half:.2f} | {s.n} | "
-            f"{len(s.seeds)} ({seeds}) |")
+    return f"| {first} | {rates} | {s.process_mean:.2f} ± {s.process_half:.2f} | {s.n} | {len(s.seeds)} ({seeds}) |"
 
 
-HEADER = ("| {first} | success % [95% CI] | wrong object % | near miss % | process score | episodes | "
-          "seeds (success % each) |\n|---|---|---|---|---|---|---|")
+HEADER = (
+    "| {first} | success % [95% CI] | wrong object % | near miss % | process score | episodes | "
+    "seeds (success % each) |\n|---|---|---|---|---|---|---|"
+)
 
 
 def _training_name(prob: float, policy: str) -> str:
-    return (f"baseline (plain {policy.removeprefix('tag_')} training, prob 0)" if prob == 0
-            else f"{policy} (counterfactual_prob {prob:g})")
+    return (
+        f"baseline (plain {policy.removeprefix('tag_')} training, prob 0)"
+        if prob == 0
+        else f"{policy} (counterfactual_prob {prob:g})"
+    )
 
 
 def grid_tables(stats: list[CellStats], policy: str) -> list[str]:
@@ -101,14 +105,21 @@ def settings_table(stats: list[CellStats], mode: str) -> list[str]:
 def sweep_ranking(stats: list[CellStats]) -> list[str]:
     """The baseline sweep the guidance grid's settings are picked from: settings ranked by the
     baseline's wrong-object rate at w = 1 (where grounding fails, TAG has something to fix)."""
-    base = sorted((s for s in stats if s.prob == 0 and s.scale == 1.0),
-                  key=lambda s: (-s.rate("wrong_object"), s.setting))
+    base = sorted(
+        (s for s in stats if s.prob == 0 and s.scale == 1.0), key=lambda s: (-s.rate("wrong_object"), s.setting)
+    )
     if not base:
         return []
-    ranked = "; ".join(f"`{s.setting}` {100 * s.rate('wrong_object'):.0f}% (success "
-                       f"{100 * s.rate('is_success'):.0f}%)" for s in base)
-    return [(f"Baseline sweep, settings by the baseline's wrong-object rate at w = 1 ({len(base[0].seeds)} "
-             f"seed(s), {base[0].n} episodes each): {ranked}."), ""]
+    ranked = "; ".join(
+        f"`{s.setting}` {100 * s.rate('wrong_object'):.0f}% (success {100 * s.rate('is_success'):.0f}%)" for s in base
+    )
+    return [
+        (
+            f"Baseline sweep, settings by the baseline's wrong-object rate at w = 1 ({len(base[0].seeds)} "
+            f"seed(s), {base[0].n} episodes each): {ranked}."
+        ),
+        "",
+    ]
 
 
 def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
@@ -133,10 +144,13 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
         for i, (prob, mode, curve) in enumerate(curves):
             x = [s.scale for s in curve]
             y = [100 * s.rate("is_success") for s in curve]
-            err = [[100 * (s.rate("is_success") - s.interval("is_success")[0]) for s in curve],
-                   [100 * (s.interval("is_success")[1] - s.rate("is_success")) for s in curve]]
-            ax.errorbar(x, y, yerr=err, marker="o", capsize=3, color=colours[i % len(colours)],
-                        label=f"{mode} (p={prob:g})")
+            err = [
+                [100 * (s.rate("is_success") - s.interval("is_success")[0]) for s in curve],
+                [100 * (s.interval("is_success")[1] - s.rate("is_success")) for s in curve],
+            ]
+            ax.errorbar(
+                x, y, yerr=err, marker="o", capsize=3, color=colours[i % len(colours)], label=f"{mode} (p={prob:g})"
+            )
         base = next((s for s in stats if s.setting == setting and s.prob == 0 and s.scale == 1.0), None)
         if base is not None:
             ax.axhline(100 * base.rate("is_success"), color="gray", ls="--", label="baseline (prob 0, w=1)")
@@ -146,14 +160,18 @@ def plot_scale_curves(stats: list[CellStats], path: Path) -> bool:
             seeds = sorted({seed for _, _, curve in curves for s in curve for seed in s.seeds})
             if len(seeds) < 2:
                 ax.axis("off")
-                ax.text(0.5, 0.5, f"{setting}: one training seed, the curve above", ha="center",
-                        transform=ax.transAxes)
+                ax.text(0.5, 0.5, f"{setting}: one training seed, the curve above", ha="center", transform=ax.transAxes)
                 continue
             for i, (_prob, mode, curve) in enumerate(curves):
                 for j, seed in enumerate(seeds):
                     points = [(s.scale, 100 * s.per_seed_success[seed]) for s in curve if seed in s.per_seed_success]
-                    ax.plot(*zip(*points, strict=True), marker=".", color=colours[i % len(colours)],
-                            ls=styles[j % len(styles)], label=f"{mode}, seed {seed}" if i == 0 or j == 0 else None)
+                    ax.plot(
+                        *zip(*points, strict=True),
+                        marker=".",
+                        color=colours[i % len(colours)],
+                        ls=styles[j % len(styles)],
+                        label=f"{mode}, seed {seed}" if i == 0 or j == 0 else None,
+                    )
             _scale_axes(ax, stats, setting, "success % (each seed alone)", f"{setting}: each training seed")
     save_figure(fig, path)
     return True
@@ -188,8 +206,9 @@ def plot_settings_bars(stats: list[CellStats], path: Path, mode: str) -> bool:
     import matplotlib.pyplot as plt
 
     settings = settings_of(stats)
-    series = sorted({(s.prob, s.scale, s.mode) for s in stats if s.scale == 1.0 or s.mode == mode},
-                    key=lambda k: (k[0] != 0, k[1]))
+    series = sorted(
+        {(s.prob, s.scale, s.mode) for s in stats if s.scale == 1.0 or s.mode == mode}, key=lambda k: (k[0] != 0, k[1])
+    )
     if len(settings) < 2 or not series:
         return False
     by = {(s.setting, s.prob, s.scale, s.mode): s for s in stats}
@@ -240,8 +259,10 @@ def _left_out_line(left_out: list[dict]) -> list[str]:
     for c in left_out:
         runs[c["run"]].add(c["setting"]["name"])
     listed = "; ".join(f"{run} on {', '.join(sorted(s))}" for run, s in sorted(runs.items()))
-    return [(f"Left out until their seed has every cell of the setting ({len(left_out)} of the saved cells): "
-             f"{listed}."), ""]
+    return [
+        (f"Left out until their seed has every cell of the setting ({len(left_out)} of the saved cells): {listed}."),
+        "",
+    ]
 
 
 def provenance_section(cells: list[dict]) -> list[str]:
@@ -253,12 +274,17 @@ def provenance_section(cells: list[dict]) -> list[str]:
     if not runs:
         return []
     fields = list(next(iter(runs.values()))[0])
-    lines = ["### Provenance", "",
-             "What each run's cells were evaluated from: the checkpoint (sha256 of `model.safetensors`) and its "
-             "training config (sha256 of `train_config.json`), first 12 hex digits, and the software, commit, "
-             "CPU and torch threads of the evaluation. `unrecorded`: not captured when the cell was evaluated; "
-             "`backfilled`: credited afterwards (each cell's JSON says how that was checked).",
-             "", "| run | cells | " + " | ".join(fields) + " |", "|---" * (len(fields) + 2) + "|"]
+    lines = [
+        "### Provenance",
+        "",
+        "What each run's cells were evaluated from: the checkpoint (sha256 of `model.safetensors`) and its "
+        "training config (sha256 of `train_config.json`), first 12 hex digits, and the software, commit, "
+        "CPU and torch threads of the evaluation. `unrecorded`: not captured when the cell was evaluated; "
+        "`backfilled`: credited afterwards (each cell's JSON says how that was checked).",
+        "",
+        "| run | cells | " + " | ".join(fields) + " |",
+        "|---" * (len(fields) + 2) + "|",
+    ]
     for run, described in runs.items():
         row = []
         for f in fields:
@@ -270,12 +296,22 @@ def provenance_section(cells: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def render(stats: list[CellStats], config_text: str | None, images: dict[str, str],
-           train_setting: str | None = "nominal", left_out: list[dict] | None = None,
-           results_dir: str = DEFAULT_RESULTS, config_path: str = DEFAULT_CONFIG, report_args: str = "",
-           provenance: list[str] | None = None, schedules: list[str] | None = None,
-           attention: list[str] | None = None, arms: list[str] | None = None, grounding: list[str] | None = None,
-           policy_type: str = "tag_pi0") -> str:
+def render(
+    stats: list[CellStats],
+    config_text: str | None,
+    images: dict[str, str],
+    train_setting: str | None = "nominal",
+    left_out: list[dict] | None = None,
+    results_dir: str = DEFAULT_RESULTS,
+    config_path: str = DEFAULT_CONFIG,
+    report_args: str = "",
+    provenance: list[str] | None = None,
+    schedules: list[str] | None = None,
+    attention: list[str] | None = None,
+    arms: list[str] | None = None,
+    grounding: list[str] | None = None,
+    policy_type: str = "tag_pi0",
+) -> str:
     """``images`` maps titles to paths relative to the page; ``report_args`` are this page's report arguments;
     ``provenance`` is its ``provenance_section``; ``attention`` the attention page's summary."""
     n_cells = len(stats)
@@ -348,8 +384,9 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
 
     if plot_scale_curves(stats, images_dir / "results_guidance_scale.png"):
         images["success vs guidance scale"] = link(images_dir / "results_guidance_scale.png")
-    if plot_settings_bars(stats, images_dir / "results_settings.png",
-                          "background" if "background" in modes else min(modes, default="")):
+    if plot_settings_bars(
+        stats, images_dir / "results_settings.png", "background" if "background" in modes else min(modes, default="")
+    ):
         images["success per setting"] = link(images_dir / "results_settings.png")
     train_setting, arms, attention = "nominal", [], None
     if config_text:
@@ -365,18 +402,31 @@ def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
         if config.get("bases"):  # other policy types trained with this recipe: policy type -> results_dir
             own = (main or sweep)[0].get("policy_type", "tag_pi0")
             bases = {own: results_dir, **{b: Path(d) for b, d in config["bases"].items()}}
-            commands = {b: f"lerobot-tag-experiment --config_path={Path(d).parent / 'config.yaml'}"
-                        for b, d in config["bases"].items()}
+            commands = {
+                b: f"lerobot-tag-experiment --config_path={Path(d).parent / 'config.yaml'}"
+                for b, d in config["bases"].items()
+            }
             image = images_dir / "results_bases.png"
             arms += bases_section(bases, image, link(image), commands)
     command = f"lerobot-tag-experiment --config_path={config_path}"
     defaults = (Path(DEFAULT_RESULTS), Path(DEFAULT_DOCS), Path(DEFAULT_IMAGES))
     args = "" if (results_dir, docs_path, images_dir) == defaults else f" {results_dir} {docs_path} {images_dir}"
-    text = render(stats, config_text, images, train_setting, left_out, results_dir=str(results_dir),
-                  config_path=str(config_path), report_args=args, provenance=provenance_section(cells + sweep),
-                  schedules=schedule_section(main, sweep, schedule_costs()), arms=arms,
-                  grounding=grounding_section(results_dir, command, [c["run"] for c in main + sweep]),
-                  policy_type=(main or sweep)[0].get("policy_type", "tag_pi0"), attention=attention)
+    text = render(
+        stats,
+        config_text,
+        images,
+        train_setting,
+        left_out,
+        results_dir=str(results_dir),
+        config_path=str(config_path),
+        report_args=args,
+        provenance=provenance_section(cells + sweep),
+        schedules=schedule_section(main, sweep, schedule_costs()),
+        arms=arms,
+        grounding=grounding_section(results_dir, command, [c["run"] for c in main + sweep]),
+        policy_type=(main or sweep)[0].get("policy_type", "tag_pi0"),
+        attention=attention,
+    )
     docs_path.parent.mkdir(parents=True, exist_ok=True)
     docs_path.write_text(text)
     print(f"wrote {docs_path} ({len(stats)} cells) and {len(images)} plots under {images_dir}")

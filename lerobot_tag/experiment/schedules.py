@@ -18,10 +18,18 @@ from .plan import INTERVALS
 
 BENCHMARKS = Path("benchmarks/results")
 # The overhead benchmark's case for each schedule (benchmarks/guidance_overhead.py --schedules).
-COST_CASES = {"all": "TAG background, cached", "first_half": "TAG background, first half",
-              "second_half": "TAG background, second half", "middle": "TAG background, middle"}
-STEPS_NOTE = {"all": "every step", "first_half": "t in (0.5, 1]", "second_half": "t in (0, 0.5]",
-              "middle": "t in (0.25, 0.75]"}
+COST_CASES = {
+    "all": "TAG background, cached",
+    "first_half": "TAG background, first half",
+    "second_half": "TAG background, second half",
+    "middle": "TAG background, middle",
+}
+STEPS_NOTE = {
+    "all": "every step",
+    "first_half": "t in (0.5, 1]",
+    "second_half": "t in (0, 0.5]",
+    "middle": "t in (0.25, 0.75]",
+}
 
 
 def _group_cells(main: list[dict], sweep: list[dict]) -> dict[tuple, list[dict]]:
@@ -33,10 +41,17 @@ def _group_cells(main: list[dict], sweep: list[dict]) -> dict[tuple, list[dict]]
         modes = {c["uncond_mode"] for c in cells if c["guidance_scale"] != 1.0}
         scales = {c["guidance_scale"] for c in cells} | {1.0}
         have = {(c["train_seed"], c["guidance_scale"], c.get("interval", "all")) for c in cells}
-        cells += [c for c in main if c["setting"]["name"] == setting and c["counterfactual_prob"] == prob
-                  and c["train_seed"] in seeds and c.get("interval", "all") == "all"
-                  and c["guidance_scale"] in scales and (c["guidance_scale"] == 1.0 or c["uncond_mode"] in modes)
-                  and (c["train_seed"], c["guidance_scale"], "all") not in have]
+        cells += [
+            c
+            for c in main
+            if c["setting"]["name"] == setting
+            and c["counterfactual_prob"] == prob
+            and c["train_seed"] in seeds
+            and c.get("interval", "all") == "all"
+            and c["guidance_scale"] in scales
+            and (c["guidance_scale"] == 1.0 or c["uncond_mode"] in modes)
+            and (c["train_seed"], c["guidance_scale"], "all") not in have
+        ]
     return groups
 
 
@@ -51,9 +66,13 @@ def schedule_section(main: list[dict], sweep: list[dict], costs: dict[str, str] 
         "1 = noise to 0; a step starting at t is guided when t_lo < t <= t_hi, the other steps take the cond "
         "velocity and skip the uncond branch). Success % [95% CI] per schedule and scale; `vs every step`: "
         "scenes gained / lost against every-step guidance at the same scale, exact sign-test p."
-        + (" `inference cost`: time per action chunk against the plain policy (tag_pi0 tiny, chunk 10, CPU; "
-           "`benchmarks/guidance_overhead.py --schedules`, its newest record in `benchmarks/results/`, with the "
-           "commit and the load average it started at)." if costs else ""),
+        + (
+            " `inference cost`: time per action chunk against the plain policy (tag_pi0 tiny, chunk 10, CPU; "
+            "`benchmarks/guidance_overhead.py --schedules`, its newest record in `benchmarks/results/`, with the "
+            "commit and the load average it started at)."
+            if costs
+            else ""
+        ),
         "",
     ]
     for (setting, prob), cells in sorted(_group_cells(main, sweep).items()):
@@ -92,10 +111,19 @@ def _versus(every: CellStats, s: CellStats) -> str:
 def schedule_costs(results: Path = BENCHMARKS, policy_type: str = "tag_pi0", chunk_size: int = 10) -> dict[str, str]:
     """Each schedule's inference time against the plain policy, from the newest overhead-benchmark record
     of ``policy_type`` at the experiment's chunk size that timed every schedule; {} when there is none."""
-    records = [json.loads(line) for f in sorted(results.glob("guidance_overhead*.jsonl"))
-               for line in f.read_text().splitlines() if line.strip()]
-    records = [r for r in records if r.get("policy_type") == policy_type and r.get("chunk_size") == chunk_size
-               and all(case in r["results"] for case in COST_CASES.values())]
+    records = [
+        json.loads(line)
+        for f in sorted(results.glob("guidance_overhead*.jsonl"))
+        for line in f.read_text().splitlines()
+        if line.strip()
+    ]
+    records = [
+        r
+        for r in records
+        if r.get("policy_type") == policy_type
+        and r.get("chunk_size") == chunk_size
+        and all(case in r["results"] for case in COST_CASES.values())
+    ]
     if not records:
         return {}
     r = records[-1]

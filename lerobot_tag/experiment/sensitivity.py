@@ -89,9 +89,16 @@ def load_policy(policy_path: str):
     return policy, pre
 
 
-def measure(policy_path: str, num_distractors: int = 3, image_size: int = 64, episodes: int = 20,
-            seed: int = 100_000, scales: tuple[float, ...] = (1.25, 2.0, 3.0, 8.0),
-            modes: tuple[str, ...] = ("background", "black"), background_source: str = "render") -> dict:
+def measure(
+    policy_path: str,
+    num_distractors: int = 3,
+    image_size: int = 64,
+    episodes: int = 20,
+    seed: int = 100_000,
+    scales: tuple[float, ...] = (1.25, 2.0, 3.0, 8.0),
+    modes: tuple[str, ...] = ("background", "black"),
+    background_source: str = "render",
+) -> dict:
     """:func:`chunk_sensitivity` on the first observation of ``episodes`` held-out reach scenes of tag_clutter,
     with the scene's first distractor named instead of the target; ``background_source`` is the env's (an
     inpainted arm guides with an inpainted background)."""
@@ -107,9 +114,15 @@ def measure(policy_path: str, num_distractors: int = 3, image_size: int = 64, ep
         raise ValueError(f"Unknown uncond modes {bad}; use some of {list(MODE_STREAMS)}.")
     policy, pre = load_policy(str(policy_path))
     streams = {s: True for m in modes if (s := MODE_STREAMS[m])}
-    env_cfg = make_env_config("tag_clutter", task="reach", num_distractors=num_distractors,
-                              image_size=image_size, stream_cameras=["front"], background_source=background_source,
-                              **streams)
+    env_cfg = make_env_config(
+        "tag_clutter",
+        task="reach",
+        num_distractors=num_distractors,
+        image_size=image_size,
+        stream_cameras=["front"],
+        background_source=background_source,
+        **streams,
+    )
     vec = make_env(env_cfg, n_envs=episodes)["tag_clutter"][0]
     try:
         obs, _ = vec.reset(seed=list(range(seed, seed + episodes)))
@@ -119,8 +132,14 @@ def measure(policy_path: str, num_distractors: int = 3, image_size: int = 64, ep
         result = chunk_sensitivity(policy, pre, preprocess_observation(obs), tasks, other, list(scales), list(modes))
     finally:
         vec.close()
-    return {"policy_type": policy.config.type, "n_action_steps": policy.config.n_action_steps,
-            "num_distractors": num_distractors, "first_episode_seed": seed, **result, "grounds": grounds(result)}
+    return {
+        "policy_type": policy.config.type,
+        "n_action_steps": policy.config.n_action_steps,
+        "num_distractors": num_distractors,
+        "first_episode_seed": seed,
+        **result,
+        "grounds": grounds(result),
+    }
 
 
 def main() -> None:
@@ -134,8 +153,15 @@ def main() -> None:
     p.add_argument("--modes", nargs="+", default=["background", "black"])
     args = p.parse_args()
     try:
-        result = measure(args.policy_path, args.num_distractors, args.image_size, args.episodes, args.seed,
-                         tuple(args.scales), tuple(args.modes))
+        result = measure(
+            args.policy_path,
+            args.num_distractors,
+            args.image_size,
+            args.episodes,
+            args.seed,
+            tuple(args.scales),
+            tuple(args.modes),
+        )
     except ValueError as e:
         raise SystemExit(str(e)) from e
     steps = result["n_action_steps"]
@@ -146,8 +172,10 @@ def main() -> None:
         for w, v in by_w.items():
             print(f"| w = {w}, {mode} | {v:.3f} |")
     verdict = "reads its instruction" if result["grounds"] else "does NOT read its instruction"
-    print(f"{result['policy_type']} {verdict} (a distractor named moves the chunk by "
-          f"{result['instruction_change'] / result['chunk_norm']:.2f} of its norm; threshold {GROUNDING_RATIO})")
+    print(
+        f"{result['policy_type']} {verdict} (a distractor named moves the chunk by "
+        f"{result['instruction_change'] / result['chunk_norm']:.2f} of its norm; threshold {GROUNDING_RATIO})"
+    )
     print(json.dumps({"policy_path": args.policy_path, **result}))
 
 

@@ -15,5 +15,11 @@ from .rule import residual_norm, tag_velocity
 from .sampler import GuidedSamplerMixin
 
 __all__ = [
-    "FULL", "GuidedSamplerMixin", "TAGConfigMixin", "TAGPolicyMixin", "UncondMode", "residual_norm", "tag_velocity",
+    "FULL",
+    "GuidedSamplerMixin",
+    "TAGConfigMixin",
+    "TAGPolicyMixin",
+    "UncondMode",
+    "residual_norm",
+    "tag_velocity",
 ]

@@ -109,7 +109,8 @@ class TAGConfigMixin:
         check_uncond_mode(self.uncond_mode)
         interval = self.guidance_interval
         if interval is not None and (
-            len(interval) != 2 or not all(isinstance(t, (int, float)) and 0.0 <= t <= 1.0 for t in interval)
+            len(interval) != 2
+            or not all(isinstance(t, (int, float)) and 0.0 <= t <= 1.0 for t in interval)
             or interval[0] > interval[1]
         ):
             raise ValueError(
@@ -117,9 +118,7 @@ class TAGConfigMixin:
                 "1 = noise), e.g. --policy.guidance_interval=[0.5,1.0] to guide the first half of the steps."
             )
         if not 0.0 <= self.counterfactual_prob <= 1.0:
-            raise ValueError(
-                f"counterfactual_prob={self.counterfactual_prob} must be in [0, 1] (the paper uses 0.1)."
-            )
+            raise ValueError(f"counterfactual_prob={self.counterfactual_prob} must be in [0, 1] (the paper uses 0.1).")
         known = (FULL, *self.tag_model_sizes)
         if self.model_size not in known:
             raise ValueError(f"Unknown model_size {self.model_size!r}; choose one of {list(known)}.")

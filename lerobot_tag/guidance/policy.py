@@ -74,11 +74,15 @@ class TAGPolicyMixin:
         dataset_meta = getattr(config, "_runtime_dataset_meta", None)  # set by LeRobot's make_policy
         if dataset_meta is not None:
             # This run's swap settings and dataset, for a swap step loaded from an earlier run's checkpoint.
-            training_context.register(training_context.TrainingContext(
-                Path(dataset_meta.root), config.counterfactual_prob,
-                tuple(config.guided_camera_keys) if config.image_features else (),
-                repo_id=getattr(dataset_meta, "repo_id", None),
-                image_transforms=training_context.dataset_image_transforms(dataset_meta)))
+            training_context.register(
+                training_context.TrainingContext(
+                    Path(dataset_meta.root),
+                    config.counterfactual_prob,
+                    tuple(config.guided_camera_keys) if config.image_features else (),
+                    repo_id=getattr(dataset_meta, "repo_id", None),
+                    image_transforms=training_context.dataset_image_transforms(dataset_meta),
+                )
+            )
         self._uncond_source = UncondImageSource(config)
         # (mode, camera) -> (the uncond image, its embedding), for the static modes.
         self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}

@@ -78,7 +78,7 @@ class UncondImageSource:
         raise ValueError(
             f"uncond_mode='background' needs a background image for camera {camera!r}. Provide the observation "
             f"key {key!r} (the built-in tag_clutter envs render it), or a file per camera with "
-            f"--policy.background_images='{{\"{naming.camera_name(camera)}\": \"/path/to/background.png\"}}', "
+            f'--policy.background_images=\'{{"{naming.camera_name(camera)}": "/path/to/background.png"}}\', '
             f"or use --policy.uncond_mode=black, which needs nothing."
         )
 

@@ -37,11 +37,7 @@ def synthesize(cfg: SynthesizeConfig) -> dict | None:
         report = run_distributed(cfg)
         if report is None:  # Slurm: submitted (or written, with --executor.dry_run), finished later
             return None
-    print(
-        json.dumps(
-            {"output": cfg.output.root, **report["summary"], "stage_fps": report["stage_fps"]}, indent=2
-        )
-    )
+    print(json.dumps({"output": cfg.output.root, **report["summary"], "stage_fps": report["stage_fps"]}, indent=2))
     return report
 
 
@@ -53,8 +49,16 @@ def executor_shorthand(args: list[str]) -> list[str]:
 def print_help(args: list[str]) -> None:
     """Each option once, with its default (see ``cli_help``; LeRobot's own help lists neither)."""
     description = __doc__.split("\n\n")[0].strip("`").replace("``", "")
-    print(format_help(SynthesizeConfig, "lerobot-tag-synthesize", args, usage=USAGE, description=description,
-                      epilog="Full guide: docs/synthesis.md."))
+    print(
+        format_help(
+            SynthesizeConfig,
+            "lerobot-tag-synthesize",
+            args,
+            usage=USAGE,
+            description=description,
+            epilog="Full guide: docs/synthesis.md.",
+        )
+    )
 
 
 def main() -> None:

@@ -83,15 +83,17 @@ def _register(wrapper, parser: argparse.ArgumentParser, args: Sequence[str], des
         group = parser.add_argument_group(title=wrapper.title, description=_description(wrapper))
         flag = f"--{wrapper.dest}.{CHOICE_TYPE_KEY}"
         hint = "" if selected in choices else f" Add {flag}=<type> to --help for its options."
-        group.add_argument(flag, choices=list(choices),
-                           help=_escape(f"One of {', '.join(choices)}.{hint} (default: None)"))
+        group.add_argument(
+            flag, choices=list(choices), help=_escape(f"One of {', '.join(choices)}.{hint} (default: None)")
+        )
         if selected in choices:
             _register(choices[selected], parser, args, describe=False)  # the choice's group describes it
     elif isinstance(wrapper, DataclassWrapper):
         fields = [c for c in wrapper._children if isinstance(c, FieldWrapper)]
         if fields:
-            group = parser.add_argument_group(title=wrapper.title,
-                                              description=_description(wrapper) if describe else None)
+            group = parser.add_argument_group(
+                title=wrapper.title, description=_description(wrapper) if describe else None
+            )
             for f in fields:
                 options = {k: v for k, v in f.arg_options.items() if k != "required"}
                 options["help"] = _field_help(f)
@@ -101,13 +103,22 @@ def _register(wrapper, parser: argparse.ArgumentParser, args: Sequence[str], des
                 _register(child, parser, args)
 
 
-def format_help(config_class: type, prog: str, args: Sequence[str] = (), usage: str | None = None,
-                description: str | None = None, epilog: str | None = None) -> str:
-    parser = argparse.ArgumentParser(prog=prog, usage=usage, description=description, epilog=epilog,
-                                     formatter_class=_Formatter, add_help=False)
+def format_help(
+    config_class: type,
+    prog: str,
+    args: Sequence[str] = (),
+    usage: str | None = None,
+    description: str | None = None,
+    epilog: str | None = None,
+) -> str:
+    parser = argparse.ArgumentParser(
+        prog=prog, usage=usage, description=description, epilog=epilog, formatter_class=_Formatter, add_help=False
+    )
     parser.add_argument("-h", "--help", action="store_true", help="show this help message and exit")
-    parser.add_argument(f"--{CONFIG_ARG}", type=str,
-                        help="a JSON or YAML file with any of the settings below; flags given here override it "
-                             "(default: None)")
+    parser.add_argument(
+        f"--{CONFIG_ARG}",
+        type=str,
+        help="a JSON or YAML file with any of the settings below; flags given here override it (default: None)",
+    )
     _register(DataclassWrapper(config_class), parser, list(args))
     return parser.format_help()

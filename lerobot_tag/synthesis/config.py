@@ -164,9 +164,7 @@ class SynthesizeConfig:
         if not self.dataset.repo_id:
             problems.append("--dataset.repo_id is required (any name works for a local --dataset.root).")
         if not self.output.root:
-            problems.append(
-                "--output.root is required: the directory of the new dataset (must not exist yet)."
-            )
+            problems.append("--output.root is required: the directory of the new dataset (must not exist yet).")
         if self.mode not in MODES:
             problems.append(f"--mode={self.mode!r}: choose one of {list(MODES)}.")
         if self.masks not in MASK_SOURCES:
@@ -180,8 +178,9 @@ class SynthesizeConfig:
         if bad or not self.stream_list:
             problems.append(f"--streams={self.streams!r}: a comma-separated subset of {list(STREAMS)}.")
         if self.output.stream_storage not in STREAM_STORAGES:
-            problems.append(f"--output.stream_storage={self.output.stream_storage!r}: choose one of "
-                            f"{list(STREAM_STORAGES)}.")
+            problems.append(
+                f"--output.stream_storage={self.output.stream_storage!r}: choose one of {list(STREAM_STORAGES)}."
+            )
         elif self.output.stream_storage == "sidecar" and self.num_shards > 1 and self.executor is None:
             problems.append(
                 "--output.stream_storage=sidecar cannot be merged across shards (the store is keyed by the final "
@@ -196,9 +195,7 @@ class SynthesizeConfig:
                 "--output.stream_storage=sidecar, every episode (no --dataset.episodes) and one shard."
             )
         if self.num_shards < 1 or not 0 <= self.shard_index < self.num_shards:
-            problems.append(
-                f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards})."
-            )
+            problems.append(f"--shard_index must lie in [0, --num_shards) (got {self.shard_index}/{self.num_shards}).")
         if self.detection.prompt_frame < -1 or self.detection.prompt_candidates < 1:
             problems.append(
                 "--detection.prompt_frame must be >= 0, or -1 (auto) with --detection.prompt_candidates >= 1."
@@ -207,10 +204,7 @@ class SynthesizeConfig:
             problems.append("--max_attempts must be >= 1.")
         if self.dilation_kernel < 1:
             problems.append("--dilation_kernel must be >= 1 (1 disables dilation).")
-        if (
-            not 0 < self.detection.max_area_fraction <= 1
-            or not 0 < self.detection.background_max_area_fraction <= 1
-        ):
+        if not 0 < self.detection.max_area_fraction <= 1 or not 0 < self.detection.background_max_area_fraction <= 1:
             problems.append("--detection.*max_area_fraction must lie in (0, 1].")
         problems += self._executor_problems()
         if self.dataset.root and self.output.root:
@@ -237,7 +231,7 @@ class SynthesizeConfig:
             problems.append(f"--executor.workers={ex.workers}: the number of shard processes run at once, >= 1.")
         if isinstance(ex, SlurmExecutorConfig):
             if not ex.partition:
-                problems.append("--executor.type=slurm needs --executor.partition (sinfo --format=\"%R\" lists them).")
+                problems.append('--executor.type=slurm needs --executor.partition (sinfo --format="%R" lists them).')
             if ex.workers < 1 and ex.workers != -1:
                 problems.append(
                     f"--executor.workers={ex.workers}: the shard jobs run at once, >= 1, or -1 for no limit."
@@ -259,11 +253,7 @@ class SynthesizeConfig:
 
     @property
     def work_dir(self) -> Path:
-        return (
-            Path(self.output.work_dir)
-            if self.output.work_dir
-            else Path(f"{self.output.root.rstrip('/')}.work")
-        )
+        return Path(self.output.work_dir) if self.output.work_dir else Path(f"{self.output.root.rstrip('/')}.work")
 
     @property
     def output_repo_id(self) -> str:

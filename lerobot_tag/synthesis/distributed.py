@@ -143,11 +143,13 @@ def build_executors(cfg: SynthesizeConfig, chain: bool = True):
     if isinstance(ex, LocalExecutorConfig):
         workers = min(ex.workers, cfg.num_shards)
         threads = max(1, len(os.sched_getaffinity(0)) // workers) if workers > 1 else None
-        shards = LocalPipelineExecutor([SynthesizeShard(cfg, threads)], tasks=cfg.num_shards, workers=workers,
-                                       logging_dir=str(logs / "shards"))
+        shards = LocalPipelineExecutor(
+            [SynthesizeShard(cfg, threads)], tasks=cfg.num_shards, workers=workers, logging_dir=str(logs / "shards")
+        )
         # skip_completed=False: the merge itself knows whether it is done (output.root and its report)
-        merge = LocalPipelineExecutor([merge_step], tasks=1, workers=1, logging_dir=str(logs / "merge"),
-                                      skip_completed=False)
+        merge = LocalPipelineExecutor(
+            [merge_step], tasks=1, workers=1, logging_dir=str(logs / "merge"), skip_completed=False
+        )
         return shards, merge
     if not isinstance(ex, SlurmExecutorConfig):
         raise ValueError(f"unknown executor {ex!r}")
@@ -247,8 +249,10 @@ def run_distributed(cfg: SynthesizeConfig) -> dict | None:
         lines = ["dry run: nothing submitted."]
         if shard_cmds:
             lines += ["# the shard array:", *shard_cmds]
-        lines += ["# then the merge, after the shard jobs succeeded (--dependency=afterok:<shard job ids>):",
-                  *merge_cmds]
+        lines += [
+            "# then the merge, after the shard jobs succeeded (--dependency=afterok:<shard job ids>):",
+            *merge_cmds,
+        ]
         print("\n".join(lines))
         return None
     if shutil.which("sbatch") is None:
@@ -259,6 +263,5 @@ def run_distributed(cfg: SynthesizeConfig) -> dict | None:
     shards, merge = build_executors(cfg)
     merge.run()  # submits the shard array first (it is the merge's dependency), then the merge job
     array = f"the shard array (job {shards.job_id}) and " if shards.job_id != -1 else "(every shard was finished) "
-    print(f"submitted {array}the merge (job {merge.job_id}); the output appears at {out_root}. "
-          f"Logs: {logs_dir(cfg)}.")
+    print(f"submitted {array}the merge (job {merge.job_id}); the output appears at {out_root}. Logs: {logs_dir(cfg)}.")
     return None

@@ -27,9 +27,7 @@ class OpenCVInpainter:
 
     def __init__(self, method: str = "telea", radius: int = 3):
         if method not in _OPENCV_FLAGS:
-            raise ValueError(
-                f"OpenCV inpainting method must be one of {sorted(_OPENCV_FLAGS)}, got {method!r}"
-            )
+            raise ValueError(f"OpenCV inpainting method must be one of {sorted(_OPENCV_FLAGS)}, got {method!r}")
         self.name = method
         self.flag = _OPENCV_FLAGS[method]
         self.radius = radius
@@ -66,8 +64,7 @@ MINIMAX_INSTALL_HINT = (
 
 def minimax_remover_available() -> bool:
     return all(
-        importlib.util.find_spec(m) is not None
-        for m in ("pipeline_minimax_remover", "transformer_minimax_remover")
+        importlib.util.find_spec(m) is not None for m in ("pipeline_minimax_remover", "transformer_minimax_remover")
     )
 
 
@@ -93,8 +90,7 @@ class MiniMaxRemoverInpainter:
             raise ImportError(MINIMAX_INSTALL_HINT)
         if not weights:
             raise ValueError(
-                "--inpaint.minimax_weights is required for the minimax_remover backend. "
-                + MINIMAX_INSTALL_HINT
+                "--inpaint.minimax_weights is required for the minimax_remover backend. " + MINIMAX_INSTALL_HINT
             )
         import torch
         from diffusers.models import AutoencoderKLWan
@@ -104,13 +100,11 @@ class MiniMaxRemoverInpainter:
         transformer_mod = importlib.import_module("transformer_minimax_remover")
         dtype = torch.float16 if device.startswith("cuda") else torch.float32
         vae = AutoencoderKLWan.from_pretrained(f"{weights}/vae", torch_dtype=dtype)
-        transformer = transformer_mod.Transformer3DModel.from_pretrained(
-            f"{weights}/transformer", torch_dtype=dtype
-        )
+        transformer = transformer_mod.Transformer3DModel.from_pretrained(f"{weights}/transformer", torch_dtype=dtype)
         scheduler = UniPCMultistepScheduler.from_pretrained(f"{weights}/scheduler")
-        self.pipe = pipeline_mod.Minimax_Remover_Pipeline(
-            vae=vae, transformer=transformer, scheduler=scheduler
-        ).to(device)
+        self.pipe = pipeline_mod.Minimax_Remover_Pipeline(vae=vae, transformer=transformer, scheduler=scheduler).to(
+            device
+        )
         self.name = "minimax_remover"
         self.device, self.height, self.width = device, height, width
         self.steps, self.iterations, self.seed = steps, iterations, seed
@@ -119,14 +113,9 @@ class MiniMaxRemoverInpainter:
         import torch
 
         t, h, w = np.asarray(frames).shape[:3]
-        imgs = np.stack(
-            [cv2.resize(f, (self.width, self.height), interpolation=cv2.INTER_AREA) for f in frames]
-        )
+        imgs = np.stack([cv2.resize(f, (self.width, self.height), interpolation=cv2.INTER_AREA) for f in frames])
         ms = np.stack(
-            [
-                cv2.resize(m.astype(np.uint8), (self.width, self.height), interpolation=cv2.INTER_NEAREST)
-                for m in masks
-            ]
+            [cv2.resize(m.astype(np.uint8), (self.width, self.height), interpolation=cv2.INTER_NEAREST) for m in masks]
         )
         images = torch.from_numpy(imgs).float() / 127.5 - 1.0
         mask_t = torch.from_numpy(ms).float()[..., None]

@@ -85,9 +85,7 @@ class InstructionCache:
             try:
                 data = json.loads(self.path.read_text())
             except json.JSONDecodeError as e:
-                raise ValueError(
-                    f"instruction cache {self.path} is not valid JSON ({e}); fix or delete it."
-                ) from e
+                raise ValueError(f"instruction cache {self.path} is not valid JSON ({e}); fix or delete it.") from e
             if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
                 raise ValueError(f"instruction cache {self.path} must be a JSON object of strings.")
             self.entries = {self.key(k): v for k, v in data.items()}
@@ -114,6 +112,4 @@ class VLMTargetParser:
         return clean_phrase(self.vlm.ask(frames, TARGET_PROMPT.format(instruction=instruction)))
 
     def list_foreground(self, frame: np.ndarray) -> list[str]:
-        return parse_object_list(
-            self.vlm.ask([frame], FOREGROUND_PROMPT, max_new_tokens=96), self.max_objects
-        )
+        return parse_object_list(self.vlm.ask([frame], FOREGROUND_PROMPT, max_new_tokens=96), self.max_objects)

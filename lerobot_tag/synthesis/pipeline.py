@@ -187,8 +187,7 @@ class CounterfactualSynthesizer:
 
     def erase_with_masks(self, camera: str, frames: np.ndarray, masks: np.ndarray, target: str) -> StreamResult:
         """The erased stream from given target masks (``--masks=dataset``): one attempt, no detection."""
-        record = StreamRecord(camera=camera, stream="erased", prompts=[target] if target else [],
-                              mask_source="dataset")
+        record = StreamRecord(camera=camera, stream="erased", prompts=[target] if target else [], mask_source="dataset")
         att = AttemptRecord(attempt=1, threshold=None, prompt="")
         record.attempts.append(att)
         masks = mask_ops.dilate(masks, self.settings.dilation_kernel)

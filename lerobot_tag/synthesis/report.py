@@ -92,9 +92,7 @@ def summarize(reports: list[dict]) -> dict:
         "episodes": len(reports),
         "kept": len(kept),
         "dropped": len(dropped),
-        "dropped_episodes": [
-            {"episode_index": r["episode_index"], "reason": r["drop_reason"]} for r in dropped
-        ],
+        "dropped_episodes": [{"episode_index": r["episode_index"], "reason": r["drop_reason"]} for r in dropped],
     }
 
 

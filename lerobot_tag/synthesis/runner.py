@@ -73,9 +73,7 @@ def build_synthesizer(cfg: SynthesizeConfig, cache: InstructionCache) -> Counter
     erase_inpainter = inpainter if cfg.mode == "erase" else make_inpainter(cfg.mode, **options)
     return CounterfactualSynthesizer(
         parser=VLMTargetParser(vlm, max_objects=cfg.parse.max_objects) if vlm else NotLoaded("target parsing"),
-        detector=GroundingDinoDetector(
-            cfg.models.detector, device=device, text_threshold=cfg.detection.text_threshold
-        )
+        detector=GroundingDinoDetector(cfg.models.detector, device=device, text_threshold=cfg.detection.text_threshold)
         if tracks
         else NotLoaded("detection"),
         tracker=Sam2VideoTracker(cfg.models.tracker, device=device) if tracks else NotLoaded("tracking"),
@@ -252,14 +250,10 @@ def _run_locked(cfg, work, fingerprint, out_root, synthesizer):
     source = episode_io.open_source(cfg.dataset.repo_id, cfg.dataset.root)
     cameras = episode_io.resolve_cameras(cfg.camera_list, source)
     streams = tuple(cfg.stream_list)
-    requested = (
-        cfg.dataset.episodes if cfg.dataset.episodes is not None else list(range(source.meta.total_episodes))
-    )
+    requested = cfg.dataset.episodes if cfg.dataset.episodes is not None else list(range(source.meta.total_episodes))
     bad = [e for e in requested if not 0 <= e < source.meta.total_episodes]
     if bad:
-        raise ValueError(
-            f"--dataset.episodes {bad} out of range: the dataset has {source.meta.total_episodes}."
-        )
+        raise ValueError(f"--dataset.episodes {bad} out of range: the dataset has {source.meta.total_episodes}.")
     episodes = shard_episodes(requested, cfg.num_shards, cfg.shard_index)
     mask_where = source_masks.locate(source, cameras) if cfg.masks == "dataset" else {}
     pending = [e for e in episodes if not work.is_done(e)]
@@ -349,8 +343,9 @@ def assemble(
             frames.append(frame)
         if writer is not None:
             states = [f[OBS_STATE] for f in frames] if OBS_STATE in features else None
-            writer.write_episode(out_idx, dst.meta.total_frames, {k: [f.pop(k) for f in frames] for k in stored},
-                                 states=states)
+            writer.write_episode(
+                out_idx, dst.meta.total_frames, {k: [f.pop(k) for f in frames] for k in stored}, states=states
+            )
         for frame in frames:
             dst.add_frame(frame)
         dst.save_episode()

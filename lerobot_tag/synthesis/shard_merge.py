@@ -110,8 +110,10 @@ def merge_shards(cfg: SynthesizeConfig) -> dict:
         "summary": merged["summary"],
         # each shard's own throughput, and their mean (the shards may have run at the same time)
         "shard_stage_fps": [r["stage_fps"] for r in reports],
-        "stage_fps": {k: sum(f[k] for f in stage_fps if k in f) / sum(k in f for f in stage_fps)
-                      for k in sorted({k for f in stage_fps for k in f})},
+        "stage_fps": {
+            k: sum(f[k] for f in stage_fps if k in f) / sum(k in f for f in stage_fps)
+            for k in sorted({k for f in stage_fps for k in f})
+        },
         "synthesis_seconds": round(sum(r["synthesis_seconds"] for r in reports), 3),
         "episodes": merged["episodes"],
     }

@@ -214,12 +214,8 @@ def build_tiny_qwen3_vl(path: str | Path, seed: int = 0) -> Path:
     tokenizer.add_special_tokens({"additional_special_tokens": _QWEN_SPECIALS[1:]})
     pixels = {"shortest_edge": 32 * 32, "longest_edge": 64 * 64}
     processor = Qwen3VLProcessor(
-        image_processor=Qwen2VLImageProcessor(
-            patch_size=16, merge_size=2, temporal_patch_size=2, size=pixels
-        ),
-        video_processor=Qwen3VLVideoProcessor(
-            patch_size=16, merge_size=2, temporal_patch_size=2, size=pixels
-        ),
+        image_processor=Qwen2VLImageProcessor(patch_size=16, merge_size=2, temporal_patch_size=2, size=pixels),
+        video_processor=Qwen3VLVideoProcessor(patch_size=16, merge_size=2, temporal_patch_size=2, size=pixels),
         tokenizer=tokenizer,
         chat_template=_QWEN_CHAT_TEMPLATE,
     )

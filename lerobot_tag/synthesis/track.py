@@ -47,8 +47,8 @@ class Sam2VideoTracker:
                 for out in self.model.propagate_in_video_iterator(
                     inference_session=session, start_frame_idx=prompt_frame, reverse=reverse
                 ):
-                    masks = self.processor.post_process_masks(
-                        [out.pred_masks], original_sizes=[[h, w]], binarize=True
-                    )[0]
+                    masks = self.processor.post_process_masks([out.pred_masks], original_sizes=[[h, w]], binarize=True)[
+                        0
+                    ]
                     merged[out.frame_idx] |= masks.reshape(-1, h, w).any(dim=0).cpu().numpy()
         return merged

@@ -77,9 +77,7 @@ def parse_verdict(text: str) -> Verdict:
 
 def sample_indices(num_frames: int, count: int) -> list[int]:
     """``count`` evenly spaced frames over the whole episode (the audit looks at all of it)."""
-    return sorted(
-        {round(float(i)) for i in np.linspace(0, num_frames - 1, num=max(1, min(count, num_frames)))}
-    )
+    return sorted({round(float(i)) for i in np.linspace(0, num_frames - 1, num=max(1, min(count, num_frames)))})
 
 
 class VLMVerifier:

@@ -18,9 +18,7 @@ class QwenVLM:
         self.max_new_tokens = max_new_tokens
         dtype = torch.bfloat16 if device.startswith("cuda") else torch.float32
         self.processor = load_pretrained(AutoProcessor, model, "vlm")
-        self.model = (
-            load_pretrained(Qwen3VLForConditionalGeneration, model, "vlm", dtype=dtype).to(device).eval()
-        )
+        self.model = load_pretrained(Qwen3VLForConditionalGeneration, model, "vlm", dtype=dtype).to(device).eval()
 
     def ask(self, images: list[np.ndarray], prompt: str, max_new_tokens: int | None = None) -> str:
         import torch
@@ -36,8 +34,6 @@ class QwenVLM:
             return_tensors="pt",
         ).to(self.device)
         with torch.inference_mode():
-            out = self.model.generate(
-                **inputs, max_new_tokens=max_new_tokens or self.max_new_tokens, do_sample=False
-            )
+            out = self.model.generate(**inputs, max_new_tokens=max_new_tokens or self.max_new_tokens, do_sample=False)
         new_tokens = out[:, inputs["input_ids"].shape[1] :]
         return self.processor.batch_decode(new_tokens, skip_special_tokens=True)[0].strip()

@@ -108,8 +108,7 @@ def test_plain_gym_make_truncates_at_episode_length():
 
 def test_rendering_without_a_gl_backend_names_the_setting_that_fixes_it():
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
-    code = ("from lerobot_tag.envs.env import TagClutterEnv\n"
-            "TagClutterEnv(task='reach', image_size=32).reset(seed=0)")
+    code = "from lerobot_tag.envs.env import TagClutterEnv\nTagClutterEnv(task='reach', image_size=32).reset(seed=0)"
     run = subprocess.run([sys.executable, "-c", code], check=False, env=env, capture_output=True, text=True)
     assert run.returncode != 0
     assert "RuntimeError: tag_clutter could not open an OpenGL context" in run.stderr

@@ -51,9 +51,7 @@ def test_background_has_no_movable_or_robot_pixels(make_tag_env):
             # The table and the place zone (static scene) stay.
             assert np.isin(seg, [env.ids.table_geom, env.ids.zone_geom]).any()
             # The stream is exactly that rendering, made at reset and repeated every step.
-            np.testing.assert_array_equal(
-                obs["pixels"][naming.background_key(cam)], env._render(cam, movable)
-            )
+            np.testing.assert_array_equal(obs["pixels"][naming.background_key(cam)], env._render(cam, movable))
         bg0 = obs["pixels"][naming.background_key("front")]
         obs, *_ = env.step(np.array([1.0, 0.5, -1.0, 1.0], dtype=np.float32))
         np.testing.assert_array_equal(obs["pixels"][naming.background_key("front")], bg0)

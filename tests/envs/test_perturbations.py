@@ -52,8 +52,9 @@ def test_a_reset_without_perturbation_restores_every_default(make_tag_env, seed)
 
 def test_reset_info_and_metrics_row_report_what_was_drawn(make_tag_env, tmp_path):
     metrics = tmp_path / "m.jsonl"
-    env = make_tag_env(task="reach", perturbation="camera,layout,noise", image_size=48, metrics_path=str(metrics),
-                       episode_length=2)
+    env = make_tag_env(
+        task="reach", perturbation="camera,layout,noise", image_size=48, metrics_path=str(metrics), episode_length=2
+    )
     base_pos = env.targets.camera_pose.pos
     _, info = env.reset(seed=3)
     drawn = info["perturbation"]

@@ -80,8 +80,12 @@ def test_sidecar_store_holds_the_frames_the_features_would(tmp_path):
     assert ds.num_frames == ref.num_frames and ds.num_episodes == 3
     for key in keys:
         expected = torch.stack([ref[i][key] for i in range(ref.num_frames)])
-        got = store.read(key, [int(e) for e in episodes], list(range(ds.num_frames)),
-                         states=torch.stack(ds.hf_dataset["observation.state"][:]))
+        got = store.read(
+            key,
+            [int(e) for e in episodes],
+            list(range(ds.num_frames)),
+            states=torch.stack(ds.hf_dataset["observation.state"][:]),
+        )
         assert torch.equal(got, expected), key
     with pytest.raises(ValueError, match="different state"):
         store.read(keys[0], [0], [0], states=torch.full((1, 4), 9.0))
@@ -99,11 +103,13 @@ def test_bad_record_config_names_the_fix(tmp_path):
 
 
 def test_record_only_the_streams_asked_for(tmp_path):
-    env = TagClutterEnvConfig(
-        task="reach", num_distractors=1, image_size=32, erased=True, stream_cameras=["front"]
-    )
+    env = TagClutterEnvConfig(task="reach", num_distractors=1, image_size=32, erased=True, stream_cameras=["front"])
     cfg = RecordConfig(
-        env=env, root=str(tmp_path / "ds"), repo_id="local/t", num_episodes=1, counterfactual=False,
+        env=env,
+        root=str(tmp_path / "ds"),
+        repo_id="local/t",
+        num_episodes=1,
+        counterfactual=False,
         stream_storage="video",
     )
     record(cfg)
@@ -120,6 +126,7 @@ def test_record_only_the_streams_asked_for(tmp_path):
 
 def test_which_streams_the_recorder_records():
     """Unset --counterfactual: every stream, or exactly those named by --env.<stream>=true."""
+
     def streams(**kw):
         env = {k: kw.pop(k) for k in ("erased", "background", "target_mask") if k in kw}
         cfg = RecordConfig(env=TagClutterEnvConfig(task="reach", stream_cameras=["front"], **env), **kw)

@@ -28,8 +28,10 @@ def _reference(env, camera: str, hidden=None, segmentation: bool = False) -> np.
 
 
 def test_scenes_sharing_a_context_render_what_their_own_renderer_would(make_tag_env):
-    envs = [make_tag_env(task="reach", num_distractors=6, perturbation=p, image_size=64)
-            for p in ("texture,lighting,camera", "none", "texture,lighting,camera")]
+    envs = [
+        make_tag_env(task="reach", num_distractors=6, perturbation=p, image_size=64)
+        for p in ("texture,lighting,camera", "none", "texture,lighting,camera")
+    ]
     for i, env in enumerate(envs):
         env.reset(seed=10 + i)
     assert envs[0].renderer._context is envs[1].renderer._context is envs[2].renderer._context
@@ -41,8 +43,9 @@ def test_scenes_sharing_a_context_render_what_their_own_renderer_would(make_tag_
             if step == 0:
                 hidden = env.movable_geoms()
                 np.testing.assert_array_equal(env._render("front", hidden), _reference(env, "front", hidden))
-                np.testing.assert_array_equal(env._render("front", segmentation=True),
-                                              _reference(env, "front", segmentation=True))
+                np.testing.assert_array_equal(
+                    env._render("front", segmentation=True), _reference(env, "front", segmentation=True)
+                )
 
 
 def test_another_layout_gets_its_own_context(make_tag_env):

@@ -18,9 +18,15 @@ from .test_kept_checkpoints import _pretrained
 
 
 def _config(tmp_path, **kw) -> cli.ExperimentConfig:
-    return _kept_config(tmp_path, docs_path=str(tmp_path / "docs" / "results.md"),
-                        checkpoints_dir=str(tmp_path / "kept"), attention_dir=str(tmp_path / "attention"),
-                        seeds=[1, 2], counterfactual_probs=[0.1, 0.0], **kw)
+    return _kept_config(
+        tmp_path,
+        docs_path=str(tmp_path / "docs" / "results.md"),
+        checkpoints_dir=str(tmp_path / "kept"),
+        attention_dir=str(tmp_path / "attention"),
+        seeds=[1, 2],
+        counterfactual_probs=[0.1, 0.0],
+        **kw,
+    )
 
 
 def _fake_attention(calls):
@@ -31,6 +37,7 @@ def _fake_attention(calls):
         sha = provenance.sha256_file(Path(cfg.policy_path) / "model.safetensors")
         (out / "run.json").write_text(json.dumps({"policy_sha256": sha}))
         return out
+
     return run_attention
 
 
@@ -69,7 +76,7 @@ def test_the_report_stage_writes_the_attention_page_from_every_folder_swap_runs_
     monkeypatch.setattr(experiment_report, "write_report", lambda *a: None)
     monkeypatch.setattr(attention_report, "write_report", lambda *a: pages.append(a))
     cli.experiment(cfg)
-    (folders, output, images, results, command), = pages
+    ((folders, output, images, results, command),) = pages
     assert [f.name for f in folders] == ["prob0.1_seed1", "prob0_seed1_retrain", "prob0_seed2"]
     assert output == tmp_path / "docs" / "attention.md" and results == tmp_path / "results"
     assert command.startswith("python -m lerobot_tag.attention.report ") and str(folders[0]) in command

@@ -14,13 +14,23 @@ from lerobot_tag.experiment import cli, commands, provenance
 from .test_kept_checkpoints import _config, _pretrained
 
 CELLS = {"w1", "w1.25_background", "w1.25_erase", "w2_background", "w2_erase"}
-GRID = {"grid_settings": ["nominal"], "guidance_scales": [1.0, 1.25, 2.0], "uncond_modes": ["background", "erase"],
-        "suite_settings": []}
+GRID = {
+    "grid_settings": ["nominal"],
+    "guidance_scales": [1.0, 1.25, 2.0],
+    "uncond_modes": ["background", "erase"],
+    "suite_settings": [],
+}
 
 
 def _experiment(tmp_path, workers: int) -> cli.ExperimentConfig:
-    cfg = _config(tmp_path, checkpoints_dir=str(tmp_path / "kept"), stages=["eval"], eval_workers=workers,
-                  eval_episodes=2, eval=cli.EvalPlan(**GRID))
+    cfg = _config(
+        tmp_path,
+        checkpoints_dir=str(tmp_path / "kept"),
+        stages=["eval"],
+        eval_workers=workers,
+        eval_episodes=2,
+        eval=cli.EvalPlan(**GRID),
+    )
     _pretrained(tmp_path / "kept" / cfg.runs[0].name)
     return cfg
 
@@ -28,10 +38,21 @@ def _experiment(tmp_path, workers: int) -> cli.ExperimentConfig:
 def _fake_evaluate(on_call):
     def evaluate(checkpoint, eval_dir, env_args, policy_args, n_episodes, batch_size, seed, log):
         on_call(eval_dir.name)
-        episodes = [{"episode_seed": seed + i, "instruction": "go to the red block", "steps": 3, "is_success": True,
-                     "wrong_object": False, "near_miss": False, "process_score": 1.0} for i in range(n_episodes)]
+        episodes = [
+            {
+                "episode_seed": seed + i,
+                "instruction": "go to the red block",
+                "steps": 3,
+                "is_success": True,
+                "wrong_object": False,
+                "near_miss": False,
+                "process_score": 1.0,
+            }
+            for i in range(n_episodes)
+        ]
         info = {"overall": {"pc_success": 100.0, "avg_sum_reward": 1.0, "n_episodes": n_episodes}}
         return info, episodes
+
     return evaluate
 
 

@@ -87,50 +87,97 @@ def test_the_final_checkpoint_takes_its_sensitivity_result_instead_of_a_second_m
         _checkpoint(train, step)
     header = {**HEADER, "episodes": 20, "first_episode_seed": 100000, "counterfactual_source": "render"}
     final_sha = provenance.checkpoint(train / "checkpoints" / "002000" / "pretrained_model", tmp_path)
-    known = {"episodes": 20, "first_episode_seed": 100000, "counterfactual_source": "render", "chunk_norm": 4.0,
-             "instruction_change": 1.6, "grounds": True,
-             "provenance": {"status": "recorded", **final_sha, "git": {"commit": "earlier", "dirty": False}}}
+    known = {
+        "episodes": 20,
+        "first_episode_seed": 100000,
+        "counterfactual_source": "render",
+        "chunk_norm": 4.0,
+        "instruction_change": 1.6,
+        "grounds": True,
+        "provenance": {"status": "recorded", **final_sha, "git": {"commit": "earlier", "dirty": False}},
+    }
     fake = FakeMeasure()
-    curve = measure_curve(tmp_path / "a" / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path,
-                          lambda: ENV, known)
+    curve = measure_curve(
+        tmp_path / "a" / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path, lambda: ENV, known
+    )
     assert fake.calls == [1000]
     last = curve["points"][-1]
     assert (last["chunk_norm"], last["instruction_change"], last["grounds"]) == (4.0, 1.6, True)
     assert last["provenance"]["git"]["commit"] == "earlier" and last["provenance"]["from"] == "sensitivity.json"
     assert last["provenance"]["checkpoint"]["path"] == "train/checkpoints/002000/pretrained_model"
     # measured on other episodes, or of another checkpoint: measured again
-    others = ({**known, "episodes": 10}, {**known, "provenance": {"status": "recorded", "checkpoint": {
-        "sha256": "0" * 64, "path": "x"}}})
+    others = (
+        {**known, "episodes": 10},
+        {**known, "provenance": {"status": "recorded", "checkpoint": {"sha256": "0" * 64, "path": "x"}}},
+    )
     for i, other in enumerate(others):
         fake = FakeMeasure()
-        measure_curve(tmp_path / f"other{i}" / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path,
-                      lambda: ENV, other)
+        measure_curve(
+            tmp_path / f"other{i}" / CURVE_FILE, header, training_checkpoints(train), fake, tmp_path, lambda: ENV, other
+        )
         assert fake.calls == [1000, 2000]
 
 
 def _write_curve(root, run, policy, prob, seed, values):
     (root / run).mkdir(parents=True, exist_ok=True)
-    points = [{"step": 1000 * (i + 1), "chunk_norm": 2.0, "instruction_change": 2.0 * v, "grounds": v >= 0.3}
-              for i, v in enumerate(values)]
-    (root / run / CURVE_FILE).write_text(json.dumps(
-        {"run": run, "policy_type": policy, "counterfactual_prob": prob, "train_seed": seed, "points": points}))
+    points = [
+        {"step": 1000 * (i + 1), "chunk_norm": 2.0, "instruction_change": 2.0 * v, "grounds": v >= 0.3}
+        for i, v in enumerate(values)
+    ]
+    (root / run / CURVE_FILE).write_text(
+        json.dumps(
+            {"run": run, "policy_type": policy, "counterfactual_prob": prob, "train_seed": seed, "points": points}
+        )
+    )
 
 
 def _sensitivity(root, run, policy, prob, seed, ratio):
     (root / run).mkdir(parents=True, exist_ok=True)
-    (root / run / "sensitivity.json").write_text(json.dumps({
-        "run": run, "policy_type": policy, "counterfactual_prob": prob, "train_seed": seed, "chunk_norm": 2.0,
-        "instruction_change": 2.0 * ratio, "grounds": ratio >= 0.3}))
+    (root / run / "sensitivity.json").write_text(
+        json.dumps(
+            {
+                "run": run,
+                "policy_type": policy,
+                "counterfactual_prob": prob,
+                "train_seed": seed,
+                "chunk_norm": 2.0,
+                "instruction_change": 2.0 * ratio,
+                "grounds": ratio >= 0.3,
+            }
+        )
+    )
 
 
 def _cell(root, run, policy, prob, scale, mode, successes):
     path = root / run / "d6" / ("w1.json" if scale == 1 else f"w{scale:g}_{mode}.json")
     path.parent.mkdir(parents=True, exist_ok=True)
-    episodes = [{"episode_seed": i, "instruction": "go to the red block", "steps": 20, "is_success": i < successes,
-                 "wrong_object": False, "near_miss": False, "process_score": 0.5} for i in range(10)]
-    path.write_text(json.dumps({"run": run, "policy_type": policy, "counterfactual_prob": prob, "train_seed": 1,
-                                "setting": {"name": "d6"}, "guidance_scale": scale, "uncond_mode": mode,
-                                "n_episodes": 10, "episodes": episodes}))
+    episodes = [
+        {
+            "episode_seed": i,
+            "instruction": "go to the red block",
+            "steps": 20,
+            "is_success": i < successes,
+            "wrong_object": False,
+            "near_miss": False,
+            "process_score": 0.5,
+        }
+        for i in range(10)
+    ]
+    path.write_text(
+        json.dumps(
+            {
+                "run": run,
+                "policy_type": policy,
+                "counterfactual_prob": prob,
+                "train_seed": 1,
+                "setting": {"name": "d6"},
+                "guidance_scale": scale,
+                "uncond_mode": mode,
+                "n_episodes": 10,
+                "episodes": episodes,
+            }
+        )
+    )
 
 
 def test_pages_show_each_run_s_ratio_over_training_and_the_runs_without_one(tmp_path):

@@ -20,9 +20,17 @@ def _pretrained(folder: Path, weights: bytes = b"weights") -> Path:
 
 def _config(tmp: Path, **kw) -> cli.ExperimentConfig:
     """A config writing under ``tmp``: one run (prob 0.1, seed 2) unless ``kw`` says otherwise."""
-    return cli.ExperimentConfig(**{"output_dir": str(tmp / "out"), "results_dir": str(tmp / "results"),
-                                   "docs_path": str(tmp / "results.md"), "images_dir": str(tmp / "images"),
-                                   "seeds": [2], "counterfactual_probs": [0.1], **kw})
+    return cli.ExperimentConfig(
+        **{
+            "output_dir": str(tmp / "out"),
+            "results_dir": str(tmp / "results"),
+            "docs_path": str(tmp / "results.md"),
+            "images_dir": str(tmp / "images"),
+            "seeds": [2],
+            "counterfactual_probs": [0.1],
+            **kw,
+        }
+    )
 
 
 def test_archive_copies_the_folder_whole_and_never_leaves_a_partial_one(tmp_path):

@@ -15,13 +15,27 @@ EXPERIMENT = str(Path(sys.executable).with_name("lerobot-tag-experiment"))
 
 def run_experiment(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
     args = [
-        EXPERIMENT, f"--output_dir={tmp / 'out'}", f"--results_dir={tmp / 'results'}",
-        f"--docs_path={tmp / 'docs' / 'results.md'}", f"--images_dir={tmp / 'docs' / 'images'}",
-        "--num_episodes=4", "--seeds=[7]", "--counterfactual_probs=[0.5]", "--train.batch_size=4",
-        "--train.save_freq=2", "--train.chunk_size=4", "--train.n_action_steps=4", "--train.num_workers=0",
-        "--eval_episodes=2", "--eval_batch_size=2", "--eval_seed=1000",
-        "--eval.grid_settings=[nominal]", "--eval.guidance_scales=[1.0,1.25,2.0]",
-        "--eval.uncond_modes=[background,erase]", "--eval.suite_settings=[d6]", "--eval.suite_scales=[1.25]",
+        EXPERIMENT,
+        f"--output_dir={tmp / 'out'}",
+        f"--results_dir={tmp / 'results'}",
+        f"--docs_path={tmp / 'docs' / 'results.md'}",
+        f"--images_dir={tmp / 'docs' / 'images'}",
+        "--num_episodes=4",
+        "--seeds=[7]",
+        "--counterfactual_probs=[0.5]",
+        "--train.batch_size=4",
+        "--train.save_freq=2",
+        "--train.chunk_size=4",
+        "--train.n_action_steps=4",
+        "--train.num_workers=0",
+        "--eval_episodes=2",
+        "--eval_batch_size=2",
+        "--eval_seed=1000",
+        "--eval.grid_settings=[nominal]",
+        "--eval.guidance_scales=[1.0,1.25,2.0]",
+        "--eval.uncond_modes=[background,erase]",
+        "--eval.suite_settings=[d6]",
+        "--eval.suite_scales=[1.25]",
         *extra,
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
@@ -58,15 +72,16 @@ def test_experiment_loop_through_the_clis_resumes_and_reports(tmp_path):
     assert cell["setting"]["num_distractors"] == 6 and cell["guidance_scale"] == 1.25
     assert cell["train_steps"] == 4
     # lerobot-eval's own success rate agrees with the env's per-episode metrics
-    assert cell["lerobot_eval"]["pc_success"] == pytest.approx(
-        100 * sum(e["is_success"] for e in cell["episodes"]) / 2)
+    assert cell["lerobot_eval"]["pc_success"] == pytest.approx(100 * sum(e["is_success"] for e in cell["episodes"]) / 2)
     assert len({e["episode_seed"] for e in cell["episodes"]}) == 2
     # each cell names the checkpoint, training config and software it was evaluated with
     ckpt = train_dir / "checkpoints" / "000004" / "pretrained_model"
     source = cell["provenance"]
     assert source["status"] == "recorded"
-    assert source["checkpoint"] == {"sha256": hashlib.sha256((ckpt / "model.safetensors").read_bytes()).hexdigest(),
-                                    "path": "train/prob0.5_seed7/checkpoints/000004/pretrained_model"}
+    assert source["checkpoint"] == {
+        "sha256": hashlib.sha256((ckpt / "model.safetensors").read_bytes()).hexdigest(),
+        "path": "train/prob0.5_seed7/checkpoints/000004/pretrained_model",
+    }
     assert source["train_config_sha256"] == hashlib.sha256((ckpt / "train_config.json").read_bytes()).hexdigest()
     assert set(source["software"]) == {"lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag"}
     assert all(source["software"].values()) and source["cpu"] and source["torch_threads"] >= 1
@@ -107,8 +122,13 @@ def test_inpainted_counterfactuals_train_on_telea_frames_and_evaluate_on_a_telea
     from lerobot_tag.datasets import frame_store
 
     proc = run_experiment(
-        tmp_path, "--counterfactual_source=telea", "--stages=[record,train,eval]", "--train.steps=2",
-        "--eval.grid_settings=[]", "--eval.suite_settings=[nominal]", "--eval.suite_scales=[1.25]",
+        tmp_path,
+        "--counterfactual_source=telea",
+        "--stages=[record,train,eval]",
+        "--train.steps=2",
+        "--eval.grid_settings=[]",
+        "--eval.suite_settings=[nominal]",
+        "--eval.suite_scales=[1.25]",
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = tmp_path / "out" / "data"
@@ -120,11 +140,23 @@ def test_inpainted_counterfactuals_train_on_telea_frames_and_evaluate_on_a_telea
     exact, telea = frame_store.FrameStore(recorded), frame_store.FrameStore(inpainted)
     idx = list(range(8))
     assert not np.array_equal(exact.read(erased, [0] * 8, idx).numpy(), telea.read(erased, [0] * 8, idx).numpy())
-    config = json.loads((tmp_path / "out" / "train" / "prob0.5_seed7" / "checkpoints" / "000002" /
-                         "pretrained_model" / "train_config.json").read_text())
+    config = json.loads(
+        (
+            tmp_path
+            / "out"
+            / "train"
+            / "prob0.5_seed7"
+            / "checkpoints"
+            / "000002"
+            / "pretrained_model"
+            / "train_config.json"
+        ).read_text()
+    )
     assert config["dataset"]["root"] == str(inpainted)
     cell = json.loads((tmp_path / "results" / "prob0.5_seed7" / "nominal" / "w1.25_background.json").read_text())
     assert cell["counterfactual_source"] == "telea" and cell["policy_type"] == "tag_pi0"
     log = tmp_path / "out" / "logs" / "eval" / "prob0.5_seed7" / "nominal_w1.25_background.log"
-    assert "--env.background_source=telea" in log.read_text().splitlines()[0] or \
-        "--env.background_source=telea" in proc.stdout
+    assert (
+        "--env.background_source=telea" in log.read_text().splitlines()[0]
+        or "--env.background_source=telea" in proc.stdout
+    )

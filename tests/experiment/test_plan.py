@@ -10,8 +10,11 @@ def test_parse_setting_combines_parts():
     s = parse_setting("lookalike+d6+noise")
     assert (s.task, s.num_distractors, s.perturbation) == ("reach_lookalike", 6, "noise")
     assert parse_setting("nominal").env_args(64) == [
-        "--env.type=tag_clutter", "--env.task=reach", "--env.num_distractors=3",
-        "--env.perturbation=none", "--env.image_size=64",
+        "--env.type=tag_clutter",
+        "--env.task=reach",
+        "--env.num_distractors=3",
+        "--env.perturbation=none",
+        "--env.image_size=64",
     ]
 
 
@@ -46,11 +49,23 @@ def test_cells_ask_the_env_for_the_stream_their_mode_reads():
 
 
 def test_plan_runs_the_grid_only_where_asked_and_the_baseline_unguided():
-    plan = EvalPlan(grid_settings=["nominal"], suite_settings=["d6", "nominal"], guidance_scales=[1, 1.25, 8],
-                    uncond_modes=["background", "black"], suite_scales=[1, 1.25])
+    plan = EvalPlan(
+        grid_settings=["nominal"],
+        suite_settings=["d6", "nominal"],
+        guidance_scales=[1, 1.25, 8],
+        uncond_modes=["background", "black"],
+        suite_scales=[1, 1.25],
+    )
     tag = [(s.name, c.name) for s, c in plan.cells(TrainRun(0.1, 1))]
-    assert tag == [("nominal", "w1"), ("nominal", "w1.25_background"), ("nominal", "w1.25_black"),
-                   ("nominal", "w8_background"), ("nominal", "w8_black"), ("d6", "w1"), ("d6", "w1.25_background")]
+    assert tag == [
+        ("nominal", "w1"),
+        ("nominal", "w1.25_background"),
+        ("nominal", "w1.25_black"),
+        ("nominal", "w8_background"),
+        ("nominal", "w8_black"),
+        ("d6", "w1"),
+        ("d6", "w1.25_background"),
+    ]
     base = [(s.name, c.name) for s, c in plan.cells(TrainRun(0.0, 1))]
     assert base == [("nominal", "w1"), ("d6", "w1")]
     plan.guide_baseline = True
@@ -69,8 +84,9 @@ def test_config_keeps_evaluation_seeds_held_out():
 
 
 def test_policy_types_and_inpainted_counterfactuals_are_axes_of_the_config(tmp_path):
-    cfg = ExperimentConfig(seeds=[1], counterfactual_probs=[0.1], policy_types=["tag_pi0", "tag_pi05"],
-                           output_dir=str(tmp_path))
+    cfg = ExperimentConfig(
+        seeds=[1], counterfactual_probs=[0.1], policy_types=["tag_pi0", "tag_pi05"], output_dir=str(tmp_path)
+    )
     assert [r.name for r in cfg.runs] == ["prob0.1_seed1", "tag_pi05_prob0.1_seed1"]  # tag_pi0 keeps its names
     assert "--policy.type=tag_pi05" in cfg.train_args(cfg.runs[1])
     assert cfg.dataset_root == cfg.recorded_root == tmp_path / "data" / "nominal"
@@ -99,8 +115,9 @@ def test_a_results_folder_pools_one_policy_type(tmp_path):
         load_cells(tmp_path)
 
 
-@pytest.mark.parametrize("recipe", sorted(p.parent.name for p in Path(__file__).resolve().parents[2].glob(
-    "experiments/*/config.yaml")))
+@pytest.mark.parametrize(
+    "recipe", sorted(p.parent.name for p in Path(__file__).resolve().parents[2].glob("experiments/*/config.yaml"))
+)
 def test_every_committed_recipe_parses(recipe):
     """What ``--config_path`` reads: draccus refuses a key the config lacks, so a recipe that fails here fails
     for its users too."""

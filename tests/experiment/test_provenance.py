@@ -28,9 +28,15 @@ def _checkpoint(folder: Path, weights: bytes = b"weights", config: bytes = b'{"s
 
 
 def _recorded(sha: str) -> dict:
-    return {"status": "recorded", "checkpoint": {"sha256": sha, "path": "train/x/pretrained_model"},
-            "train_config_sha256": "c" * 64, "software": {"lerobot": "0.6.1", "torch": "2.11.0"},
-            "git": {"commit": "1234567890abcdef", "dirty": True}, "cpu": "Some CPU", "torch_threads": 2}
+    return {
+        "status": "recorded",
+        "checkpoint": {"sha256": sha, "path": "train/x/pretrained_model"},
+        "train_config_sha256": "c" * 64,
+        "software": {"lerobot": "0.6.1", "torch": "2.11.0"},
+        "git": {"commit": "1234567890abcdef", "dirty": True},
+        "cpu": "Some CPU",
+        "torch_threads": 2,
+    }
 
 
 def test_collect_records_the_checkpoint_the_software_and_the_machine(tmp_path, monkeypatch):
@@ -38,8 +44,10 @@ def test_collect_records_the_checkpoint_the_software_and_the_machine(tmp_path, m
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     p = provenance.collect(ckpt, tmp_path / "out")
     assert p["status"] == "recorded"
-    assert p["checkpoint"] == {"sha256": hashlib.sha256(b"weights").hexdigest(),
-                               "path": "train/prob0.1_seed1/checkpoints/000004/pretrained_model"}
+    assert p["checkpoint"] == {
+        "sha256": hashlib.sha256(b"weights").hexdigest(),
+        "path": "train/prob0.1_seed1/checkpoints/000004/pretrained_model",
+    }
     assert p["train_config_sha256"] == hashlib.sha256(b'{"seed": 1}\n').hexdigest()  # the raw bytes
     assert set(p["software"]) == {"lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag"}
     assert p["software"]["lerobot"].startswith("0.6.") and all(p["software"].values())
@@ -58,6 +66,7 @@ def test_git_outside_a_checkout_is_null(tmp_path):
 def test_a_changed_tracked_file_marks_the_checkout_dirty_and_warns_once_with_the_fix(tmp_path, caplog):
     def git(*args):
         return subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True, text=True)
+
     git("init", "-q")
     (tmp_path / "a.txt").write_text("a\n")
     git("add", "a.txt")
@@ -66,6 +75,7 @@ def test_a_changed_tracked_file_marks_the_checkout_dirty_and_warns_once_with_the
 
     def warnings():
         return [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+
     (tmp_path / "untracked.txt").write_text("u\n")  # untracked files do not count
     with caplog.at_level("WARNING", logger=provenance.__name__):
         assert provenance.git_state(tmp_path)["dirty"] is False
@@ -104,8 +114,10 @@ def test_checkpoints_may_differ_between_settings_and_seeds(tmp_path):
     assert len(pool(cells)) == 2
     table = "\n".join(provenance_section(cells))
     assert "| prob0.1_seed1 | 1 | " + NOTHING in table
-    assert ("| prob0.1_seed2 | 2 | `aaaaaaaaaaaa` (1), `bbbbbbbbbbbb` (1) | `cccccccccccc` | lerobot 0.6.1, torch "
-            "2.11.0 | `1234567890` (dirty) | Some CPU | 2 |") in table
+    assert (
+        "| prob0.1_seed2 | 2 | `aaaaaaaaaaaa` (1), `bbbbbbbbbbbb` (1) | `cccccccccccc` | lerobot 0.6.1, torch "
+        "2.11.0 | `1234567890` (dirty) | Some CPU | 2 |"
+    ) in table
 
 
 def test_the_page_says_which_software_made_its_numbers(tmp_path):
@@ -113,9 +125,11 @@ def test_the_page_says_which_software_made_its_numbers(tmp_path):
         _cell(tmp_path, 0.1, 1, "d6", scale, "background", 0.5, provenance=_recorded("a" * 64))
     _cell(tmp_path, 0.0, 1, "d6", 1.0, None, 0.4)
     text = write_report(tmp_path, tmp_path / "r.md", tmp_path / "img")
-    section = text[text.index("### Provenance"):text.index("### Settings")]
-    assert ("| prob0.1_seed1 | 2 | `aaaaaaaaaaaa` | `cccccccccccc` | lerobot 0.6.1, torch 2.11.0 | `1234567890` "
-            "(dirty) | Some CPU | 2 |") in section
+    section = text[text.index("### Provenance") : text.index("### Settings")]
+    assert (
+        "| prob0.1_seed1 | 2 | `aaaaaaaaaaaa` | `cccccccccccc` | lerobot 0.6.1, torch 2.11.0 | `1234567890` "
+        "(dirty) | Some CPU | 2 |"
+    ) in section
     assert "| prob0_seed1 | 1 | " + NOTHING in section
 
 
@@ -129,10 +143,16 @@ def test_backfill_marks_known_and_unknown_runs_once(tmp_path, monkeypatch):
     monkeypatch.setattr(bf, "KNOWN", {"res": {"prob0.1_seed1": bf.Known("ckpt", "train/p", sha, "shipped")}})
     assert len(bf.backfill(Path("res"), tmp_path)) == 2
     one = json.loads((results / "prob0.1_seed1" / "d6" / "w1.json").read_text())
-    assert one["provenance"] == {"status": "backfilled", "checkpoint": {"sha256": sha, "path": "train/p"},
-                                 "train_config_sha256": hashlib.sha256(b'{"seed": 1}\n').hexdigest(),
-                                 "software": "unrecorded", "git": "unrecorded", "cpu": "unrecorded",
-                                 "torch_threads": "unrecorded", "note": "shipped"}
+    assert one["provenance"] == {
+        "status": "backfilled",
+        "checkpoint": {"sha256": sha, "path": "train/p"},
+        "train_config_sha256": hashlib.sha256(b'{"seed": 1}\n').hexdigest(),
+        "software": "unrecorded",
+        "git": "unrecorded",
+        "cpu": "unrecorded",
+        "torch_threads": "unrecorded",
+        "note": "shipped",
+    }
     assert list(one)[-2:] == ["provenance", "episodes"]  # ahead of the episodes
     assert {k: v for k, v in one.items() if k != "provenance"} == json.loads(before)  # nothing else changed
     two = json.loads((results / "prob0.1_seed2" / "d6" / "w1.json").read_text())
@@ -152,13 +172,16 @@ def test_backfill_marks_known_and_unknown_runs_once(tmp_path, monkeypatch):
 def test_the_committed_cells_name_their_runs_kept_checkpoint():
     """Read-only: every committed cell carries a provenance; a cell that names a checkpoint names its run's kept one
     (a retrained run's cells are evaluated again), and only the shipped run's cells were backfilled."""
-    kept = {"experiments/tag_clutter_10k/results": REPO / "checkpoints" / "tag_clutter_10k",
-            "experiments/tag_clutter/results": None}
+    kept = {
+        "experiments/tag_clutter_10k/results": REPO / "checkpoints" / "tag_clutter_10k",
+        "experiments/tag_clutter/results": None,
+    }
     for results, kept_dir in kept.items():
         cells = load_cells(REPO / results)
         assert all("provenance" in c for c in cells)
         credited = {(c["run"], provenance.checkpoint_sha(c)) for c in cells if provenance.checkpoint_sha(c)}
-        assert all(kept_dir and sha == provenance.sha256_file(kept_dir / run / "model.safetensors")
-                   for run, sha in credited)
+        assert all(
+            kept_dir and sha == provenance.sha256_file(kept_dir / run / "model.safetensors") for run, sha in credited
+        )
         backfilled = {c["run"] for c in cells if c["provenance"].get("status") == "backfilled"}
         assert backfilled == ({"prob0.1_seed1"} if results in bf.KNOWN else set())

@@ -26,17 +26,37 @@ def _cell(tmp, prob, seed, setting, scale, mode, success_rate, n=40, wrong_rate=
     k_s, k_w = round(success_rate * n), round(wrong_rate * n)
     succ = (np.arange(n) >= first) & (np.arange(n) < first + k_s)
     wrong = ~succ & (np.arange(n) >= first + k_s) & (np.arange(n) < first + k_s + k_w)
-    episodes = [{"episode_seed": i, "instruction": "go to the red block", "steps": 20, "is_success": bool(s),
-                 "wrong_object": bool(w), "near_miss": False, "process_score": 1.0 if s else 0.5}
-                for i, (s, w) in enumerate(zip(succ, wrong, strict=True))]
+    episodes = [
+        {
+            "episode_seed": i,
+            "instruction": "go to the red block",
+            "steps": 20,
+            "is_success": bool(s),
+            "wrong_object": bool(w),
+            "near_miss": False,
+            "process_score": 1.0 if s else 0.5,
+        }
+        for i, (s, w) in enumerate(zip(succ, wrong, strict=True))
+    ]
     run = f"prob{prob:g}_seed{seed}"
     name = "w1" if scale == 1 else f"w{scale:g}_{mode}"
     path = tmp / run / setting / f"{name}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({
-        "run": run, "counterfactual_prob": prob, "train_seed": seed, "setting": {"name": setting},
-        "guidance_scale": scale, "uncond_mode": mode, "n_episodes": n, "episodes": episodes,
-        **({"provenance": provenance} if provenance else {})}))
+    path.write_text(
+        json.dumps(
+            {
+                "run": run,
+                "counterfactual_prob": prob,
+                "train_seed": seed,
+                "setting": {"name": setting},
+                "guidance_scale": scale,
+                "uncond_mode": mode,
+                "n_episodes": n,
+                "episodes": episodes,
+                **({"provenance": provenance} if provenance else {}),
+            }
+        )
+    )
 
 
 @pytest.fixture
@@ -45,8 +65,16 @@ def results(tmp_path):
     for seed in (1, 2):
         for scale, rate in curve.items():
             for mode in ("background", "erase"):
-                _cell(tmp_path, 0.1, seed, "nominal", scale, mode, rate - (0.1 if mode == "erase" and scale > 1 else 0),
-                      wrong_rate=0.1)
+                _cell(
+                    tmp_path,
+                    0.1,
+                    seed,
+                    "nominal",
+                    scale,
+                    mode,
+                    rate - (0.1 if mode == "erase" and scale > 1 else 0),
+                    wrong_rate=0.1,
+                )
                 if scale == 1.0:
                     break
         _cell(tmp_path, 0.0, seed, "nominal", 1.0, None, 0.45, wrong_rate=0.3)
@@ -76,28 +104,41 @@ def test_report_states_what_the_numbers_show(results, tmp_path):
     assert "![success vs guidance scale](images/results_guidance_scale.png)" in text  # relative to the page
     assert f"report {results} {docs} {images}`" in text  # the page names the arguments that rebuild it
     assert "| tag_pi0 (counterfactual_prob 0.1), w = 1.25, background | 70.0 [59, 79]" in text
-    assert ("Training runs in these results: tag_pi0 (counterfactual_prob 0.1): seeds [1, 2]; "
-            "baseline (plain pi0 training, prob 0): seeds [1, 2].") in text
+    assert (
+        "Training runs in these results: tag_pi0 (counterfactual_prob 0.1): seeds [1, 2]; "
+        "baseline (plain pi0 training, prob 0): seeds [1, 2]."
+    ) in text
     assert "background: success peaks at w = 1.25 (70.0%" in text
     assert "at w = 8 it is 20.0% (falls off; the CIs are apart)" in text
-    assert ("Static against real-time uncond images: best static w = 1.25, background 70.0% vs best "
-            "real-time w = 1.25, erase 60.0% (static higher, but the CIs overlap: no clear difference; "
-            "paper: static better)") in text
-    assert ("- Training with the swap, unguided (the paper trains every model with it, so it makes no claim "
-            "here): success baseline 45.0% [35, 56], tag_pi0 50.0% [39, 61]: +5.0 points (the CIs overlap).") in text
-    assert ("Wrong-object executions: baseline 30.0% [21, 41]; tag_pi0 unguided 10.0% [5, 19] (training with the "
-            "swap: -20.0 points (the CIs are apart)); at its most successful guided cell (w = 1.25, background) "
-            "10.0% [5, 19] (guidance: +0.0 points (the CIs overlap)). Paper: TAG reduces them.") in text
+    assert (
+        "Static against real-time uncond images: best static w = 1.25, background 70.0% vs best "
+        "real-time w = 1.25, erase 60.0% (static higher, but the CIs overlap: no clear difference; "
+        "paper: static better)"
+    ) in text
+    assert (
+        "- Training with the swap, unguided (the paper trains every model with it, so it makes no claim "
+        "here): success baseline 45.0% [35, 56], tag_pi0 50.0% [39, 61]: +5.0 points (the CIs overlap)."
+    ) in text
+    assert (
+        "Wrong-object executions: baseline 30.0% [21, 41]; tag_pi0 unguided 10.0% [5, 19] (training with the "
+        "swap: -20.0 points (the CIs are apart)); at its most successful guided cell (w = 1.25, background) "
+        "10.0% [5, 19] (guidance: +0.0 points (the CIs overlap)). Paper: TAG reduces them."
+    ) in text
     # a seed evaluated on only part of a setting's cells stays out of every d6 number, and is named
-    assert ("Left out until their seed has every cell of the setting (1 of the saved cells): prob0.1_seed3 on d6."
-            in text)
+    assert (
+        "Left out until their seed has every cell of the setting (1 of the saved cells): prob0.1_seed3 on d6." in text
+    )
     # per-setting row: baseline, tag w=1, tag w=1.25 background (erase is not the suite mode)
     assert "| `d6` | 25.0 [17, 35] / 0 | 30.0 [21, 41] / 0 | 40.0 [30, 51] / 0 | — |" in text
-    assert ("Baseline sweep, settings by the baseline's wrong-object rate at w = 1 (2 seed(s), 80 episodes "
-            "each): `nominal` 30% (success 45%); `d6` 0% (success 25%).") in text
+    assert (
+        "Baseline sweep, settings by the baseline's wrong-object rate at w = 1 (2 seed(s), 80 episodes "
+        "each): `nominal` 30% (success 45%); `d6` 0% (success 25%)."
+    ) in text
     # each setting is described, and the training one is marked
-    assert ("| `nominal` | reach: 3 distractors in distinct colours; the target is red, green, blue, yellow "
-            "(the training distribution) |") in text
+    assert (
+        "| `nominal` | reach: 3 distractors in distinct colours; the target is red, green, blue, yellow "
+        "(the training distribution) |"
+    ) in text
     assert "| `d6` | reach: 6 distractors in distinct colours; the target is red, green, blue, yellow |" in text
 
 
@@ -112,10 +153,14 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
     assert "black: success peaks at w = 1 (80.0%" in text
     assert "at w = 8 it is 0.0% (falls off; the CIs are apart)" in text
     # a drop within the intervals is not called a fall-off
-    assert ("erase: success peaks at w = 2 (85.0%, CI 71-93; paper: about 1.25); against unguided, the CIs "
-            "overlap; at w = 8 it is 80.0% (below the peak, but the CIs overlap: no clear fall-off).") in text
-    assert ("Static against real-time uncond images: best static w = 1.25, black 67.5% vs best real-time w = 2, "
-            "erase 85.0% (static lower, but the CIs overlap: no clear difference") in text
+    assert (
+        "erase: success peaks at w = 2 (85.0%, CI 71-93; paper: about 1.25); against unguided, the CIs "
+        "overlap; at w = 8 it is 80.0% (below the peak, but the CIs overlap: no clear fall-off)."
+    ) in text
+    assert (
+        "Static against real-time uncond images: best static w = 1.25, black 67.5% vs best real-time w = 2, "
+        "erase 85.0% (static lower, but the CIs overlap: no clear difference"
+    ) in text
     assert "baseline (prob 0): none yet" in text
     only_two = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)]), None, {})
     assert "black: success peaks" not in only_two  # a curve needs two guided scales
@@ -130,8 +175,10 @@ def test_static_against_realtime_says_apart_and_tied(tmp_path):
         _cell(tmp_path, 0.1, 1, "d6", scale, "background", static)
         _cell(tmp_path, 0.1, 1, "d6", scale, "gray_mask", realtime)
     text = render(pool(load_cells(tmp_path)), None, {})
-    assert ("best static w = 1.25, background 90.0% vs best real-time w = 2, gray_mask 50.0% (static higher; the "
-            "CIs are apart; paper: static better)") in text
+    assert (
+        "best static w = 1.25, background 90.0% vs best real-time w = 2, gray_mask 50.0% (static higher; the "
+        "CIs are apart; paper: static better)"
+    ) in text
     tied = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] != 1.25]), None, {})
     assert "vs best real-time w = 2, gray_mask 50.0% (tied; paper: static better)" in tied
 
@@ -196,15 +243,19 @@ def test_paired_compares_cells_scene_by_scene(tmp_path):
 
 def test_summary_counts_settings_and_scenes(results, tmp_path):
     text = write_report(results, tmp_path / "docs" / "results.md", tmp_path / "docs" / "images")
-    summary = text[text.index("## Summary"):text.index("## How these numbers")]
+    summary = text[text.index("## Summary") : text.index("## How these numbers")]
     # nominal: 50% -> 70% with guidance for each of 2 seeds, on 40 shared scenes each (8 gained, 0 lost);
     # the 10% wrong-object episodes follow the successes, so 4 scenes turn wrong and 4 stop being wrong
-    assert ("| `nominal` | +20.0; scenes 16 up, 0 down; per seed +20, +20 | +0.0; scenes 8 up, 8 down | "
-            "+5.0; per seed +5, +5 | -20.0 (apart) |") in summary
+    assert (
+        "| `nominal` | +20.0; scenes 16 up, 0 down; per seed +20, +20 | +0.0; scenes 8 up, 8 down | "
+        "+5.0; per seed +5, +5 | -20.0 (apart) |"
+    ) in summary
     # d6: 30% -> 40% (4 gained per seed); seed 3 (unguided only) is left out before pooling
     assert "| `d6` | +10.0; scenes 8 up, 0 down; per seed +10, +10 |" in summary
-    assert ("Scene by scene, a success with guidance only in 24 scenes, without only in 0, of 160 over 2 "
-            f"settings: exact sign test p = {2 / 2**24:.2g} (p < 0.05 in 2 setting(s) alone).") in summary
+    assert (
+        "Scene by scene, a success with guidance only in 24 scenes, without only in 0, of 160 over 2 "
+        f"settings: exact sign test p = {2 / 2**24:.2g} (p < 0.05 in 2 setting(s) alone)."
+    ) in summary
     assert "success higher with the CIs apart in 0 of 2 settings, the other way in 0" in summary
     assert "wrong object lower with the CIs apart in 1 of 2 settings" in summary  # the swap on nominal
     assert "peaks at w = `nominal` background 1.25; `nominal` erase 1.25" in summary
@@ -216,10 +267,20 @@ def test_grounding_table_names_the_runs_that_do_not_read_their_instruction(resul
 
     assert "Not measured yet" in "\n".join(grounding_section(results, "lerobot-tag-experiment"))
     for seed, change in ((1, 2.9), (2, 0.4)):
-        (results / f"prob0.1_seed{seed}" / "sensitivity.json").write_text(json.dumps({
-            "run": f"prob0.1_seed{seed}", "policy_type": "tag_pi0", "counterfactual_prob": 0.1, "train_seed": seed,
-            "chunk_norm": 3.8, "instruction_change": change, "grounds": change >= 0.3 * 3.8,
-            "provenance": {"checkpoint": {"sha256": f"{seed}" * 64}}}))
+        (results / f"prob0.1_seed{seed}" / "sensitivity.json").write_text(
+            json.dumps(
+                {
+                    "run": f"prob0.1_seed{seed}",
+                    "policy_type": "tag_pi0",
+                    "counterfactual_prob": 0.1,
+                    "train_seed": seed,
+                    "chunk_norm": 3.8,
+                    "instruction_change": change,
+                    "grounds": change >= 0.3 * 3.8,
+                    "provenance": {"checkpoint": {"sha256": f"{seed}" * 64}},
+                }
+            )
+        )
     text = "\n".join(grounding_section(results, "lerobot-tag-experiment"))
     assert "| prob0.1_seed1 | tag_pi0 | 0.1 | 1 | 3.80 | 2.90 | 0.76 | yes | `111111111111` |" in text
     assert "| prob0.1_seed2 | tag_pi0 | 0.1 | 2 | 3.80 | 0.40 | 0.11 | **no** | `222222222222` |" in text
@@ -237,7 +298,9 @@ def test_a_page_of_another_base_names_that_base_not_tag_pi0(results, tmp_path):
     text = write_report(results, tmp_path / "results.md", tmp_path / "images")
     assert "# Results: TAG on tag_clutter (tiny tag_smolvla, CPU)" in text
     assert "| tag_smolvla (counterfactual_prob 0.1), w = 1.25, background | 70.0 [59, 79]" in text
-    assert ("Training runs in these results: tag_smolvla (counterfactual_prob 0.1): seeds [1, 2]; "
-            "baseline (plain smolvla training, prob 0): seeds [1, 2].") in text
+    assert (
+        "Training runs in these results: tag_smolvla (counterfactual_prob 0.1): seeds [1, 2]; "
+        "baseline (plain smolvla training, prob 0): seeds [1, 2]."
+    ) in text
     assert "Points of difference, tag_smolvla p=0.1" in text and "tag_smolvla unguided" in text
     assert "tag_pi0 (" not in text and "tag_pi0 p=" not in text and "tag_pi0 unguided" not in text

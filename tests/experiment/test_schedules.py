@@ -11,8 +11,13 @@ from .test_report import _cell
 
 
 def test_the_plan_adds_each_schedule_once_and_passes_the_interval_to_the_policy():
-    plan = EvalPlan(grid_settings=["d6"], guidance_scales=[1.0, 1.25, 2.0], uncond_modes=["background"],
-                    interval_settings=["d6", "near"], interval_scales=[1.25, 2.0])
+    plan = EvalPlan(
+        grid_settings=["d6"],
+        guidance_scales=[1.0, 1.25, 2.0],
+        uncond_modes=["background"],
+        interval_settings=["d6", "near"],
+        interval_scales=[1.25, 2.0],
+    )
     cells = plan.cells(TrainRun(0.1, 1))
     names = [(s.name, c.name) for s, c in cells]
     assert len(names) == len(set(names))  # d6's every-step cells are the grid's, not evaluated twice
@@ -20,7 +25,8 @@ def test_the_plan_adds_each_schedule_once_and_passes_the_interval_to_the_policy(
     assert not d6["w2_background"].schedule and d6["w2_background_middle"].schedule
     near = {c.name for s, c in cells if s.name == "near"}
     assert near == {"w1", "w1.25_background", "w2_background"} | {
-        f"w{w}_background_{i}" for w in ("1.25", "2") for i in ("first_half", "second_half", "middle")}
+        f"w{w}_background_{i}" for w in ("1.25", "2") for i in ("first_half", "second_half", "middle")
+    }
     assert Cell(2.0, "background", "first_half").policy_args()[-1] == "--policy.guidance_interval=[0.5,1]"
     assert Cell(2.0, "background").interval_bounds is None and Cell(1.0, "background", "middle").name == "w1"
     assert [(s.name, c.name) for s, c in plan.cells(TrainRun(0.0, 1))] == [("d6", "w1"), ("near", "w1")]

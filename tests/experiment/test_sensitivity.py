@@ -17,8 +17,9 @@ def policy():
 
 def _run(policy, other, scales=(1.0, 2.0)):
     obs = raw_observation(batch_size=3)
-    return chunk_sensitivity(policy, lambda b: preprocess(policy, b), obs, obs["task"], other,
-                             list(scales), ["background", "black"])
+    return chunk_sensitivity(
+        policy, lambda b: preprocess(policy, b), obs, obs["task"], other, list(scales), ["background", "black"]
+    )
 
 
 def test_same_noise_makes_changes_come_from_the_input_alone(policy):
@@ -45,8 +46,11 @@ def test_the_command_runs_on_the_shipped_checkpoint_in_the_built_in_env(monkeypa
     from lerobot_tag.experiment import sensitivity
 
     ckpt = Path(__file__).resolve().parents[2] / "checkpoints" / "tag_pi0_tiny_reach"
-    monkeypatch.setattr(sys, "argv", ["sensitivity", f"--policy_path={ckpt}", "--episodes=3", "--scales", "1.25",
-                                      "--modes", "background", "erase"])
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        ["sensitivity", f"--policy_path={ckpt}", "--episodes=3", "--scales", "1.25", "--modes", "background", "erase"],
+    )
     sensitivity.main()
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["episodes"] == 3 and result["num_distractors"] == 3

@@ -26,8 +26,13 @@ class Cli:
 
 
 def test_cli_parses_tag_libero_with_streams():
-    args = ["--env.type=tag_libero", "--env.task=libero_10", "--env.background=true", "--env.erased=true",
-            "--env.stream_cameras=[image,image2]"]
+    args = [
+        "--env.type=tag_libero",
+        "--env.task=libero_10",
+        "--env.background=true",
+        "--env.erased=true",
+        "--env.stream_cameras=[image,image2]",
+    ]
     env = draccus.parse(Cli, args=args).env
     assert isinstance(env, TagLiberoEnvConfig) and isinstance(env, LiberoEnv)
     assert env.stream_keys == ["image_erased", "image_background", "image2_erased", "image2_background"]
@@ -51,8 +56,10 @@ def test_unknown_stream_camera_names_the_choices():
     ("goal", "expected"),
     [
         ([["in", "alphabet_soup_1", "basket_1_contain_region"]], ["alphabet_soup_1"]),
-        ([["in", "alphabet_soup_1", "basket_1_contain_region"], ["in", "tomato_sauce_1", "basket_1_contain_region"]],
-         ["alphabet_soup_1", "tomato_sauce_1"]),  # two-object goals erase both
+        (
+            [["in", "alphabet_soup_1", "basket_1_contain_region"], ["in", "tomato_sauce_1", "basket_1_contain_region"]],
+            ["alphabet_soup_1", "tomato_sauce_1"],
+        ),  # two-object goals erase both
         ([["turnon", "flat_stove_1"], ["on", "moka_pot_1", "flat_stove_1_cook_region"]], ["moka_pot_1"]),
         ([["open", "wooden_cabinet_1_middle_region"]], ["wooden_cabinet_1"]),  # nothing moved: the fixture
         ([["on", "plate_1", "main_table_stove_front_region"]], ["plate_1"]),

@@ -25,12 +25,23 @@ def test_guided_lerobot_eval_on_tag_libero(tmp_path):
     ckpt = write_tiny_checkpoint(tmp_path / "tiny_tag_pi0", SIZE)
     out = tmp_path / "eval"
     args = [
-        LEROBOT_EVAL, f"--policy.path={ckpt}", "--policy.device=cpu", "--policy.guidance_scale=1.25",
+        LEROBOT_EVAL,
+        f"--policy.path={ckpt}",
+        "--policy.device=cpu",
+        "--policy.guidance_scale=1.25",
         # no --policy.guided_cameras: by default TAG guides "image" and never the wrist camera "image2"
         "--policy.uncond_mode=background",
-        "--env.type=tag_libero", "--env.task=libero_object", "--env.task_ids=[0]", "--env.background=true",
-        f"--env.observation_height={SIZE}", f"--env.observation_width={SIZE}", f"--env.episode_length={STEPS}",
-        "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false", f"--output_dir={out}",
+        "--env.type=tag_libero",
+        "--env.task=libero_object",
+        "--env.task_ids=[0]",
+        "--env.background=true",
+        f"--env.observation_height={SIZE}",
+        f"--env.observation_width={SIZE}",
+        f"--env.episode_length={STEPS}",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--eval.use_async_envs=false",
+        f"--output_dir={out}",
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)

@@ -30,8 +30,16 @@ def batched(tree):
 @pytest.fixture(scope="module")
 def rollout():
     """One env, reset and stepped twice: [(obs, segmentation per camera)], shared by the tests."""
-    cfg = TagLiberoEnvConfig(task=SUITE, task_ids=[0], observation_height=SIZE, observation_width=SIZE,
-                             erased=True, background=True, target_mask=True, stream_cameras=list(CAMERAS))
+    cfg = TagLiberoEnvConfig(
+        task=SUITE,
+        task_ids=[0],
+        observation_height=SIZE,
+        observation_width=SIZE,
+        erased=True,
+        background=True,
+        target_mask=True,
+        stream_cameras=list(CAMERAS),
+    )
     vec = cfg.create_envs(n_envs=1)[SUITE][0]
     env = vec.envs[0]
     frames = []

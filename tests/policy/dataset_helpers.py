@@ -14,8 +14,9 @@ from lerobot_tag.datasets.frame_store import FrameStoreWriter
 RES = 64
 
 
-def write_dataset(root: Path, *, with_erased: bool = True, episodes: int = 2, frames: int = 12,
-                  erased_storage: str = "image") -> Path:
+def write_dataset(
+    root: Path, *, with_erased: bool = True, episodes: int = 2, frames: int = 12, erased_storage: str = "image"
+) -> Path:
     """Front and wrist cameras, a target-erased front stream (an image feature, or with
     ``erased_storage="sidecar"`` in the frame store), 4-d state and action, one task."""
     image = {"dtype": "image", "shape": (RES, RES, 3), "names": ["height", "width", "channels"]}
@@ -46,9 +47,12 @@ def write_dataset(root: Path, *, with_erased: bool = True, episodes: int = 2, fr
                 frame[erased] = rng.integers(0, 256, (RES, RES, 3), dtype=np.uint8)
             episode.append(frame)
         if writer is not None:
-            writer.write_episode(ds.meta.total_episodes, ds.meta.total_frames,
-                                 {erased: [f.pop(erased) for f in episode]},
-                                 states=[f["observation.state"] for f in episode])
+            writer.write_episode(
+                ds.meta.total_episodes,
+                ds.meta.total_frames,
+                {erased: [f.pop(erased) for f in episode]},
+                states=[f["observation.state"] for f in episode],
+            )
         for frame in episode:
             ds.add_frame(frame)
         ds.save_episode()

@@ -75,13 +75,40 @@ class Kit:
     plain_chunk: Callable = base_predict_action_chunk  # (policy, batch, noise, **rtc) -> the plain chunk
 
 
-PI0 = Kit("tag_pi0", TAGPI0Config, TAGPI0Policy, PI0Config, PI0Policy, make_tag_pi0_pre_post_processors,
-          pi0_two_pass, paligemma_vision_tower, "lerobot_tag.policies.tag_pi0.convert")
-PI05 = Kit("tag_pi05", TAGPI05Config, TAGPI05Policy, PI05Config, PI05Policy, make_tag_pi05_pre_post_processors,
-           pi05_two_pass, paligemma_vision_tower, "lerobot_tag.policies.tag_pi05.convert")
-SMOLVLA = Kit("tag_smolvla", TAGSmolVLAConfig, TAGSmolVLAPolicy, SmolVLAConfig, SmolVLAPolicy,
-              make_tag_smolvla_pre_post_processors, smolvla_two_pass, smolvlm_vision_tower,
-              "lerobot_tag.policies.tag_smolvla.convert", smolvla_plain_chunk)
+PI0 = Kit(
+    "tag_pi0",
+    TAGPI0Config,
+    TAGPI0Policy,
+    PI0Config,
+    PI0Policy,
+    make_tag_pi0_pre_post_processors,
+    pi0_two_pass,
+    paligemma_vision_tower,
+    "lerobot_tag.policies.tag_pi0.convert",
+)
+PI05 = Kit(
+    "tag_pi05",
+    TAGPI05Config,
+    TAGPI05Policy,
+    PI05Config,
+    PI05Policy,
+    make_tag_pi05_pre_post_processors,
+    pi05_two_pass,
+    paligemma_vision_tower,
+    "lerobot_tag.policies.tag_pi05.convert",
+)
+SMOLVLA = Kit(
+    "tag_smolvla",
+    TAGSmolVLAConfig,
+    TAGSmolVLAPolicy,
+    SmolVLAConfig,
+    SmolVLAPolicy,
+    make_tag_smolvla_pre_post_processors,
+    smolvla_two_pass,
+    smolvlm_vision_tower,
+    "lerobot_tag.policies.tag_smolvla.convert",
+    smolvla_plain_chunk,
+)
 KITS = {k.type: k for k in (PI0, PI05, SMOLVLA)}
 PALIGEMMA_KITS = (PI0, PI05)
 
@@ -116,11 +143,7 @@ def write_base_checkpoint(policy, path: Path, kit: Kit = PI0, openpi_keys: bool 
         # openpi conversions: no "model." prefix, the other MLP names (each base's key fixer maps them
         # back), no (unused) language-model heads
         ours, theirs = ("action_time_mlp_", "time_mlp_") if kit is PI0 else ("time_mlp_", "action_time_mlp_")
-        state = {
-            k.removeprefix("model.").replace(ours, theirs): v
-            for k, v in state.items()
-            if "lm_head" not in k
-        }
+        state = {k.removeprefix("model.").replace(ours, theirs): v for k, v in state.items() if "lm_head" not in k}
     save_file(state, str(path / "model.safetensors"))
 
 

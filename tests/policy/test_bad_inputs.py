@@ -32,8 +32,10 @@ def test_a_stream_with_the_wrong_channel_count_is_named(kit):
     policy.config.uncond_mode = "gray_mask"
     mask = naming.target_mask_key(FRONT)
     one = dict(batch, **{mask: batch[mask][:, :1]})
-    assert torch.equal(policy.predict_action_chunk(one, noise=torch.zeros(2, CHUNK, 32)),
-                       policy.predict_action_chunk(batch, noise=torch.zeros(2, CHUNK, 32)))
+    assert torch.equal(
+        policy.predict_action_chunk(one, noise=torch.zeros(2, CHUNK, 32)),
+        policy.predict_action_chunk(batch, noise=torch.zeros(2, CHUNK, 32)),
+    )
 
 
 def test_an_unknown_mode_set_on_a_live_policy_fails_as_at_construction(kit):
@@ -58,8 +60,11 @@ def test_the_swap_guard_names_both_causes(kit):
     policy = make_policy(kit=kit).train()
     batch = preprocess(policy, raw_observation(2))  # inference-style: no action, so no swap ran
     batch["action"] = torch.zeros(2, CHUNK, 4)
-    with pytest.raises(ValueError, match=f"either no {kit.type} preprocessor ran on it, or the preprocessor came "
-                                         "from a checkpoint without the step"):
+    with pytest.raises(
+        ValueError,
+        match=f"either no {kit.type} preprocessor ran on it, or the preprocessor came "
+        "from a checkpoint without the step",
+    ):
         policy.forward(batch)
 
 
@@ -71,4 +76,3 @@ def test_a_nan_camera_in_training_is_named_before_the_loss(kit):
     pre, _ = kit.make_processors(policy.config)
     with pytest.raises(ValueError, match=f"{WRIST} holds 1 NaN or Inf"):
         policy.forward(pre(obs))
-

@@ -52,8 +52,9 @@ def test_save_and_load_round_trip_with_processors(kit, tmp_path):
     b1, b2 = pre(dict(obs)), pre2(dict(obs))
     assert torch.equal(b1["observation.language.tokens"], b2["observation.language.tokens"])
     noise = noise_for(policy, 2)
-    assert torch.equal(policy.predict_action_chunk(b1, noise=noise.clone()),
-                       loaded.predict_action_chunk(b2, noise=noise.clone()))
+    assert torch.equal(
+        policy.predict_action_chunk(b1, noise=noise.clone()), loaded.predict_action_chunk(b2, noise=noise.clone())
+    )
 
 
 @pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=lambda k: k.type)

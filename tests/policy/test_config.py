@@ -61,27 +61,43 @@ def test_tiny_sizes_choose_their_own_resolution_and_prompt_length():
 @pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=lambda k: k.type)
 def test_a_small_size_keeps_an_explicit_base_default_from_the_cli_and_on_reload(kit, tmp_path):
     """A tiny model at pi0's own 224 px and 48 tokens: the size fills in only fields left unset."""
-    cfg = draccus.parse(kit.config_cls, args=[
-        "--model_size=tiny", "--image_resolution=[224,224]", "--tokenizer_max_length=48", "--device=cpu"])
+    cfg = draccus.parse(
+        kit.config_cls,
+        args=["--model_size=tiny", "--image_resolution=[224,224]", "--tokenizer_max_length=48", "--device=cpu"],
+    )
     assert (tuple(cfg.image_resolution), cfg.tokenizer_max_length) == ((224, 224), 48)
     cfg._save_pretrained(tmp_path)
     reloaded = PreTrainedConfig.from_pretrained(tmp_path)
     assert (type(reloaded), tuple(reloaded.image_resolution), reloaded.tokenizer_max_length) == (
-        kit.config_cls, (224, 224), 48)
+        kit.config_cls,
+        (224, 224),
+        48,
+    )
     assert kit.config_cls(device="cpu").image_resolution == (224, 224)  # the full size: the base's defaults
     assert kit.config_cls(device="cpu").tokenizer_max_length == kit.base_config_cls.tokenizer_max_length
 
 
-@pytest.mark.parametrize("config_cls", [TAGPI0Config, TAGPI05Config, TAGSmolVLAConfig],
-                         ids=["tag_pi0", "tag_pi05", "tag_smolvla"])
+@pytest.mark.parametrize(
+    "config_cls", [TAGPI0Config, TAGPI05Config, TAGSmolVLAConfig], ids=["tag_pi0", "tag_pi05", "tag_smolvla"]
+)
 def test_cli_fields_parse_with_draccus(config_cls):
     cfg = draccus.parse(
         config_cls,
-        args=["--guidance_scale=1.5", "--uncond_mode=black", "--counterfactual_prob=0.2", "--model_size=tiny",
-              "--guided_cameras=[front]", "--device=cpu", "--guidance_interval=[0.5,1.0]"],
+        args=[
+            "--guidance_scale=1.5",
+            "--uncond_mode=black",
+            "--counterfactual_prob=0.2",
+            "--model_size=tiny",
+            "--guided_cameras=[front]",
+            "--device=cpu",
+            "--guidance_interval=[0.5,1.0]",
+        ],
     )
     assert (cfg.guidance_scale, cfg.uncond_mode, cfg.counterfactual_prob, cfg.guided_cameras) == (
-        1.5, "black", 0.2, ["front"]
+        1.5,
+        "black",
+        0.2,
+        ["front"],
     )
     assert cfg.guidance_interval == [0.5, 1.0]
 

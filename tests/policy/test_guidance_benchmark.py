@@ -11,8 +11,21 @@ SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "guidance_overhead
 
 
 def test_the_benchmark_reports_every_case_for_every_policy_type():
-    args = [sys.executable, str(SCRIPT), "--policy", "all", "--repeats", "2", "--rounds", "2", "--warmup", "0",
-            "--chunk-size", "4", "--schedules"]
+    args = [
+        sys.executable,
+        str(SCRIPT),
+        "--policy",
+        "all",
+        "--repeats",
+        "2",
+        "--rounds",
+        "2",
+        "--warmup",
+        "0",
+        "--chunk-size",
+        "4",
+        "--schedules",
+    ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     result = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -21,9 +34,15 @@ def test_the_benchmark_reports_every_case_for_every_policy_type():
     for r in rows:
         assert r["chunk_size"] == 4 and r["machine"]["torch_threads"] >= 1 and "load_avg_1min" in r["machine"]
         assert set(r["results"]) == {
-            "plain (w = 1)", "TAG background, cached", "TAG black, cached", "TAG background, first call",
-            "TAG erase (per-frame embed)", "TAG background, first half", "naive two-pass TAG",
-            "TAG background, second half", "TAG background, middle",
+            "plain (w = 1)",
+            "TAG background, cached",
+            "TAG black, cached",
+            "TAG background, first call",
+            "TAG erase (per-frame embed)",
+            "TAG background, first half",
+            "naive two-pass TAG",
+            "TAG background, second half",
+            "TAG background, middle",
         }
         assert r["results"]["plain (w = 1)"]["ratio_vs_plain"] == 1.0
         assert all(v["n"] == 2 and v["median_ms"] > 0 for v in r["results"].values())

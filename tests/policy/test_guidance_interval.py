@@ -39,8 +39,9 @@ def test_the_whole_interval_is_bit_equal_to_every_step_guidance(kit):
     whole = make_policy(kit=kit, guidance_scale=1.5, guidance_interval=[0.0, 1.0])
     batch = preprocess(every, raw_observation(2))
     noise = noise_for(every, 2)
-    assert torch.equal(every.predict_action_chunk(batch, noise=noise.clone()),
-                       whole.predict_action_chunk(batch, noise=noise.clone()))
+    assert torch.equal(
+        every.predict_action_chunk(batch, noise=noise.clone()), whole.predict_action_chunk(batch, noise=noise.clone())
+    )
 
 
 def test_an_empty_interval_is_the_plain_policy_and_computes_no_uncond_branch(kit):

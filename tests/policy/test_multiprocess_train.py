@@ -29,20 +29,45 @@ STEPS, BATCH, PROB = 6, 4, 0.5
 
 def accelerate_train(kit_type: str, dataset_root: Path, output_dir: Path, swap_log: Path):
     args = [
-        ACCELERATE, "launch", "--multi_gpu", "--num_processes=2", "--num_machines=1", "--mixed_precision=no",
-        "--dynamo_backend=no", "--main_process_port=0", LEROBOT_TRAIN,
-        "--dataset.repo_id=local/tag_test", f"--dataset.root={dataset_root}",
-        f"--policy.type={kit_type}", "--policy.model_size=tiny", "--policy.device=cpu",
-        "--policy.push_to_hub=false", "--policy.chunk_size=4", "--policy.n_action_steps=4",
-        f"--policy.counterfactual_prob={PROB}", f"--steps={STEPS}", f"--batch_size={BATCH}",
-        f"--save_freq={STEPS}", "--log_freq=1", "--num_workers=1", "--seed=1", "--wandb.enable=false",
+        ACCELERATE,
+        "launch",
+        "--multi_gpu",
+        "--num_processes=2",
+        "--num_machines=1",
+        "--mixed_precision=no",
+        "--dynamo_backend=no",
+        "--main_process_port=0",
+        LEROBOT_TRAIN,
+        "--dataset.repo_id=local/tag_test",
+        f"--dataset.root={dataset_root}",
+        f"--policy.type={kit_type}",
+        "--policy.model_size=tiny",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--policy.chunk_size=4",
+        "--policy.n_action_steps=4",
+        f"--policy.counterfactual_prob={PROB}",
+        f"--steps={STEPS}",
+        f"--batch_size={BATCH}",
+        f"--save_freq={STEPS}",
+        "--log_freq=1",
+        "--num_workers=1",
+        "--seed=1",
+        "--wandb.enable=false",
         "--dataset.image_transforms.enable=true",
         f"--output_dir={output_dir}",
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", SWAP_LOG_ENV: str(swap_log), "OMP_NUM_THREADS": "1"}
     # A rank that dies leaves the other waiting in gloo for 30 minutes: kill the whole group on timeout.
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            cwd=output_dir.parent, start_new_session=True)
+    proc = subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=output_dir.parent,
+        start_new_session=True,
+    )
     try:
         stdout, stderr = proc.communicate(timeout=600)
     except subprocess.TimeoutExpired:
@@ -61,8 +86,7 @@ def test_two_cpu_ranks_swap_independently_and_write_one_checkpoint(kit, tmp_path
     assert result.returncode == 0, output
     assert "Effective batch size: 4 x 2 = 8" in result.stdout + result.stderr, output
 
-    ranks = {r: [json.loads(line) for line in (log / f"swap-rank{r}.jsonl").read_text().splitlines()]
-             for r in (0, 1)}
+    ranks = {r: [json.loads(line) for line in (log / f"swap-rank{r}.jsonl").read_text().splitlines()] for r in (0, 1)}
     assert sorted(p.name for p in log.iterdir()) == ["swap-rank0.jsonl", "swap-rank1.jsonl"]
     for r, steps in ranks.items():
         assert len(steps) == STEPS and all(s["rank"] == r and s["world_size"] == 2 for s in steps)

@@ -88,8 +88,12 @@ def _store_batch(tmp_path, n=400, episodes=4):
     for ep in range(episodes):
         rows = range(ep * per, (ep + 1) * per)
         frames = [erased[i].permute(1, 2, 0).numpy() for i in rows]
-        writer.write_episode(ep, ep * per, {naming.erased_key(FRONT): frames},
-                             states=[batch["observation.state"][i].numpy() for i in rows])
+        writer.write_episode(
+            ep,
+            ep * per,
+            {naming.erased_key(FRONT): frames},
+            states=[batch["observation.state"][i].numpy() for i in rows],
+        )
     order = torch.randperm(n, generator=torch.Generator().manual_seed(1))
     batch = {k: (v[order] if torch.is_tensor(v) else v) for k, v in batch.items()}
     batch["index"] = order.clone()
@@ -101,8 +105,11 @@ def test_swap_reads_the_frame_store_only_for_swapped_samples(tmp_path, monkeypat
     batch, erased = _store_batch(tmp_path)
     reads = []
     original = FrameStore.read
-    monkeypatch.setattr(FrameStore, "read", lambda self, key, eps, idx, states=None: reads.append(len(idx))
-                        or original(self, key, eps, idx, states))
+    monkeypatch.setattr(
+        FrameStore,
+        "read",
+        lambda self, key, eps, idx, states=None: reads.append(len(idx)) or original(self, key, eps, idx, states),
+    )
     torch.manual_seed(0)
     pre, _ = make_tag_pi0_pre_post_processors(make_config(), frames_root=str(tmp_path))
     out = pre(dict(batch))
@@ -161,15 +168,19 @@ def test_a_store_left_out_of_a_download_names_the_command_that_fetches_it(tmp_pa
         assert fetch in str(err.value)
         (tmp_path / "counterfactual" / naming.erased_key(FRONT)).mkdir(parents=True)  # one episode of four
         shutil.copy(tmp_path / "full" / "counterfactual" / "info.json", tmp_path / "counterfactual")
-        shutil.copytree(tmp_path / "full" / "counterfactual" / naming.erased_key(FRONT) / "chunk-000",
-                        tmp_path / "counterfactual" / naming.erased_key(FRONT) / "chunk-000")
+        shutil.copytree(
+            tmp_path / "full" / "counterfactual" / naming.erased_key(FRONT) / "chunk-000",
+            tmp_path / "counterfactual" / naming.erased_key(FRONT) / "chunk-000",
+        )
         (tmp_path / "counterfactual" / naming.erased_key(FRONT) / "chunk-000" / "episode-000002.arrow").unlink()
         with pytest.raises(FileNotFoundError, match="no observation.images.front_erased frames for episode 2") as err:
             pre(dict(batch))
         assert fetch in str(err.value)
         from lerobot.utils.constants import HF_LEROBOT_HUB_CACHE  # no --dataset.root: the hub cache
+
         assert f"--cache-dir {HF_LEROBOT_HUB_CACHE} --revision v3.0" in download_hint(
-            HF_LEROBOT_HUB_CACHE / "datasets--user--clutter" / "snapshots" / "abc", "user/clutter")
+            HF_LEROBOT_HUB_CACHE / "datasets--user--clutter" / "snapshots" / "abc", "user/clutter"
+        )
     finally:
         training_context.register(None)
 
@@ -182,8 +193,10 @@ def test_make_policy_registers_the_runs_swap_settings_and_dataset(tmp_path):
 
     root = write_dataset(tmp_path / "data", episodes=1, frames=3)
     try:
-        make_policy(make_config(counterfactual_prob=0.3, input_features={}, output_features={}),
-                    ds_meta=LeRobotDatasetMetadata("local/tag_test", root=root))
+        make_policy(
+            make_config(counterfactual_prob=0.3, input_features={}, output_features={}),
+            ds_meta=LeRobotDatasetMetadata("local/tag_test", root=root),
+        )
         assert training_context.current() == TrainingContext(root, 0.3, (FRONT,), repo_id="local/tag_test")
     finally:
         training_context.register(None)
@@ -192,8 +205,13 @@ def test_make_policy_registers_the_runs_swap_settings_and_dataset(tmp_path):
 def _brightness_transforms():
     from lerobot.transforms.transforms import ImageTransformConfig, ImageTransforms, ImageTransformsConfig
 
-    return ImageTransforms(ImageTransformsConfig(enable=True, max_num_transforms=1, tfs={
-        "brightness": ImageTransformConfig(weight=1.0, type="ColorJitter", kwargs={"brightness": (0.5, 1.5)})}))
+    return ImageTransforms(
+        ImageTransformsConfig(
+            enable=True,
+            max_num_transforms=1,
+            tfs={"brightness": ImageTransformConfig(weight=1.0, type="ColorJitter", kwargs={"brightness": (0.5, 1.5)})},
+        )
+    )
 
 
 def test_swapped_store_frames_get_the_datasets_image_transforms(tmp_path):
@@ -214,8 +232,9 @@ def test_swapped_store_frames_get_the_datasets_image_transforms(tmp_path):
     store = FrameStore(root)
 
     def build_policy(dataset):  # as lerobot-train's train() does, with the dataset in a local variable
-        return make_policy(make_config(counterfactual_prob=1.0, input_features={}, output_features={}),
-                           ds_meta=dataset.meta)
+        return make_policy(
+            make_config(counterfactual_prob=1.0, input_features={}, output_features={}), ds_meta=dataset.meta
+        )
 
     erased = naming.erased_key(FRONT)
     try:

@@ -59,8 +59,12 @@ def test_guided_prefix_with_image_tokens_padding_and_aloha_equals_the_reference(
     feats = features()
     feats[STATE] = PolicyFeature(FeatureType.STATE, (14,))
     policy = make_policy(
-        guidance_scale=1.5, uncond_mode="black", add_image_special_tokens=True, prefix_length=64,
-        adapt_to_pi_aloha=True, input_features=feats,
+        guidance_scale=1.5,
+        uncond_mode="black",
+        add_image_special_tokens=True,
+        prefix_length=64,
+        adapt_to_pi_aloha=True,
+        input_features=feats,
         output_features={"action": PolicyFeature(FeatureType.ACTION, (14,))},
     )
     obs = raw_observation(2)
@@ -115,7 +119,8 @@ def test_tiny_model_is_lerobots_smolvla_built_offline():
     plain_smolvla(policy)
     copied = copy.deepcopy(policy)  # e.g. for an EMA copy: the local processor copies too
     assert copied.model.vlm_with_expert.processor.tokenizer.global_image_token_id == (
-        vlm.processor.tokenizer.global_image_token_id)
+        vlm.processor.tokenizer.global_image_token_id
+    )
 
 
 def test_full_size_has_exactly_lerobot_smolvla_parameters(monkeypatch):
@@ -126,14 +131,28 @@ def test_full_size_has_exactly_lerobot_smolvla_parameters(monkeypatch):
     answered = []
     vlm_config = SmolVLMConfig(
         text_config=dict(
-            model_type="llama", hidden_size=960, intermediate_size=2560, num_hidden_layers=32, num_attention_heads=15,
-            num_key_value_heads=5, head_dim=64, vocab_size=49280, rms_norm_eps=1e-5, max_position_embeddings=8192,
+            model_type="llama",
+            hidden_size=960,
+            intermediate_size=2560,
+            num_hidden_layers=32,
+            num_attention_heads=15,
+            num_key_value_heads=5,
+            head_dim=64,
+            vocab_size=49280,
+            rms_norm_eps=1e-5,
+            max_position_embeddings=8192,
         ),
         vision_config=dict(
-            hidden_size=768, intermediate_size=3072, num_hidden_layers=12, num_attention_heads=12, image_size=512,
+            hidden_size=768,
+            intermediate_size=3072,
+            num_hidden_layers=12,
+            num_attention_heads=12,
+            image_size=512,
             patch_size=16,
         ),
-        scale_factor=4, image_token_id=49190, vocab_size=49280,
+        scale_factor=4,
+        image_token_id=49190,
+        vocab_size=49280,
     )
 
     class Tokenizer:
@@ -157,7 +176,10 @@ def test_full_size_has_exactly_lerobot_smolvla_parameters(monkeypatch):
     monkeypatch.setattr(smolvlm_with_expert, "AutoProcessor", HubProcessor)
     config = TAGSmolVLAConfig(device="cpu")
     assert (config.freeze_vision_encoder, config.train_expert_only, config.resize_imgs_with_padding) == (
-        True, True, (512, 512))
+        True,
+        True,
+        (512, 512),
+    )
     assert config.resolved_tokenizer_name == config.vlm_model_name == "HuggingFaceTB/SmolVLM2-500M-Video-Instruct"
     with torch.device("meta"):
         ours = TAGVLAFlowMatching(config).state_dict()
@@ -175,8 +197,13 @@ def test_tiny_defaults_train_from_scratch_and_explicit_values_are_kept():
     assert (tiny.resize_imgs_with_padding, tiny.tokenizer_max_length, tiny.num_vlm_layers) == ((64, 64), 16, 4)
     assert tiny.vlm_model_name == TINY_SMOLVLM_NAME and tiny.resolved_tokenizer_name == TINY_SMOLVLA_TOKENIZER_NAME
     assert tiny.denoising_steps == tiny.num_steps == NUM_STEPS
-    chosen = make_config(resize_imgs_with_padding=(48, 48), tokenizer_max_length=24, num_vlm_layers=2,
-                         train_expert_only=False, tokenizer_name="my/tokenizer")
+    chosen = make_config(
+        resize_imgs_with_padding=(48, 48),
+        tokenizer_max_length=24,
+        num_vlm_layers=2,
+        train_expert_only=False,
+        tokenizer_name="my/tokenizer",
+    )
     assert (chosen.resize_imgs_with_padding, chosen.tokenizer_max_length, chosen.num_vlm_layers) == ((48, 48), 24, 2)
     assert chosen.resolved_tokenizer_name == "my/tokenizer"
 
@@ -216,9 +243,24 @@ def test_the_refused_expert_layers_do_crash_lerobots_smolvla():
     """Why num_expert_layers < num_vlm_layers is refused: LeRobot's own module fails with it (if this
     test fails, LeRobot fixed the bug and the refusal can go)."""
     config = make_config()
-    plain_config = SmolVLAConfig(**{**{k: getattr(config, k) for k in (
-        "vlm_model_name", "num_vlm_layers", "resize_imgs_with_padding", "chunk_size", "n_action_steps")},
-        "num_expert_layers": 2, "freeze_vision_encoder": False, "train_expert_only": False, "device": "cpu"})
+    plain_config = SmolVLAConfig(
+        **{
+            **{
+                k: getattr(config, k)
+                for k in (
+                    "vlm_model_name",
+                    "num_vlm_layers",
+                    "resize_imgs_with_padding",
+                    "chunk_size",
+                    "n_action_steps",
+                )
+            },
+            "num_expert_layers": 2,
+            "freeze_vision_encoder": False,
+            "train_expert_only": False,
+            "device": "cpu",
+        }
+    )
     with local_smolvlm(config):
         model = VLAFlowMatching(plain_config)
     images = [torch.zeros(1, 3, 64, 64)]

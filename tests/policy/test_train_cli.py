@@ -27,8 +27,9 @@ LEROBOT_TRAIN = str(Path(sys.executable).with_name("lerobot-train"))
 TINY_PI0 = ("--policy.type=tag_pi0", "--policy.model_size=tiny")
 
 
-def run_train(dataset_root: Path, output_dir: Path, *extra: str,
-              policy: tuple[str, ...] = TINY_PI0) -> subprocess.CompletedProcess:
+def run_train(
+    dataset_root: Path, output_dir: Path, *extra: str, policy: tuple[str, ...] = TINY_PI0
+) -> subprocess.CompletedProcess:
     args = [
         LEROBOT_TRAIN,
         "--dataset.repo_id=local/tag_test",
@@ -87,7 +88,8 @@ def test_a_pipeline_without_the_swap_step_is_refused_in_training(kit):
     pre, _ = kit.make_processors(policy.config)
     without = PolicyProcessorPipeline(
         steps=[s for s in pre.steps if not isinstance(s, CounterfactualSwapProcessorStep)],
-        to_transition=pre.to_transition, to_output=pre.to_output,
+        to_transition=pre.to_transition,
+        to_output=pre.to_output,
     )
     policy.train()
     with pytest.raises(ValueError, match=kit.convert_module.replace(".", r"\.")):

@@ -23,8 +23,12 @@ LEROBOT_EVAL = str(Path(sys.executable).with_name("lerobot-eval"))
 @pytest.mark.slow
 def test_lerobot_train_then_guided_lerobot_eval_on_tag_clutter(kit, tmp_path):
     root = write_dataset(tmp_path / "data", erased_storage="sidecar")
-    result = run_train(root, tmp_path / "out", "--policy.counterfactual_prob=0.5",
-                       policy=(f"--policy.type={kit.type}", "--policy.model_size=tiny"))
+    result = run_train(
+        root,
+        tmp_path / "out",
+        "--policy.counterfactual_prob=0.5",
+        policy=(f"--policy.type={kit.type}", "--policy.model_size=tiny"),
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     ckpt = tmp_path / "out" / "checkpoints" / "000003" / "pretrained_model"
     assert json.loads((ckpt / "config.json").read_text())["type"] == kit.type
@@ -34,10 +38,21 @@ def test_lerobot_train_then_guided_lerobot_eval_on_tag_clutter(kit, tmp_path):
 
     eval_dir = tmp_path / "eval"
     args = [
-        LEROBOT_EVAL, f"--policy.path={ckpt}", "--policy.device=cpu", "--policy.guidance_scale=1.25",
-        "--policy.uncond_mode=background", "--env.type=tag_clutter", "--env.task=reach", "--env.image_size=64",
-        "--env.episode_length=6", "--env.background=true", "--env.stream_cameras=[front]", "--eval.n_episodes=1",
-        "--eval.batch_size=1", "--eval.use_async_envs=false", f"--output_dir={eval_dir}",
+        LEROBOT_EVAL,
+        f"--policy.path={ckpt}",
+        "--policy.device=cpu",
+        "--policy.guidance_scale=1.25",
+        "--policy.uncond_mode=background",
+        "--env.type=tag_clutter",
+        "--env.task=reach",
+        "--env.image_size=64",
+        "--env.episode_length=6",
+        "--env.background=true",
+        "--env.stream_cameras=[front]",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--eval.use_async_envs=false",
+        f"--output_dir={eval_dir}",
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     ev = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)

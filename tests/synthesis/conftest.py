@@ -61,9 +61,7 @@ class ThresholdDetector:
         self.calls.append((list(phrases), threshold))
         boxes = self.table.get(round(threshold, 4), self.default) or []
         b = np.asarray(boxes, np.float32).reshape(-1, 4)
-        return Detections(
-            boxes=b, scores=np.full(len(b), threshold + 0.01, np.float32), labels=[phrases[0]] * len(b)
-        )
+        return Detections(boxes=b, scores=np.full(len(b), threshold + 0.01, np.float32), labels=[phrases[0]] * len(b))
 
 
 class BoxTracker:

@@ -43,8 +43,12 @@ def test_no_arguments_records_its_own_dataset_and_scores_both_streams(tmp_path, 
     """The no-argument path at a tiny scale: one 32x32 pick_place episode recorded, then reused."""
     monkeypatch.setenv("MUJOCO_GL", "egl")
     bench = load_bench()
-    args = ["--record.episodes=1", "--record.image_size=32", f"--record.cache_dir={tmp_path / 'cache'}",
-            "--backends=none,telea"]
+    args = [
+        "--record.episodes=1",
+        "--record.image_size=32",
+        f"--record.cache_dir={tmp_path / 'cache'}",
+        "--backends=none,telea",
+    ]
     result = bench.main(draccus.parse(bench.BenchConfig, args=args))
     assert bench.default_json(draccus.parse(bench.BenchConfig, args=args), result["source"]) is None
     assert "recording the benchmark's dataset" in capsys.readouterr().out
@@ -71,13 +75,18 @@ def test_docs_table_is_generated_from_the_committed_json(tmp_path):
     assert section in bench.DOCS.read_text(), "docs/synthesis.md is stale: run --from_json=... --write_docs=true"
     telea = next(r for r in result["streams"]["erased"] if r["backend"] == "telea")
     assert f"| telea | {telea['psnr_inside']:.2f} | {telea['ssim_inside']:.3f} |" in section
-    assert result["source"]["recipe"] == {**bench.asdict(bench.RecordRecipe()),
-                                          "command": bench.RecordRecipe().command()}
+    assert result["source"]["recipe"] == {
+        **bench.asdict(bench.RecordRecipe()),
+        "command": bench.RecordRecipe().command(),
+    }
 
     doc = tmp_path / "doc.md"
     doc.write_text(f"intro\n{bench.DOC_BEGIN} old -->\n| stale |\n{bench.DOC_END}\noutro\n")
-    bench.main(draccus.parse(bench.BenchConfig, args=[f"--from_json={bench.DEFAULT_JSON}", "--write_docs=true",
-                                                        f"--docs={doc}"]))
+    bench.main(
+        draccus.parse(
+            bench.BenchConfig, args=[f"--from_json={bench.DEFAULT_JSON}", "--write_docs=true", f"--docs={doc}"]
+        )
+    )
     assert doc.read_text() == f"intro\n{section}\noutro\n"
 
 

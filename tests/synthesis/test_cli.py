@@ -21,9 +21,7 @@ CAM = "observation.images.front"
 def cli(args, env):
     exe = Path(sys.executable).with_name("lerobot-tag-synthesize")
     assert exe.exists(), "console script missing: install the package (pip install -e .)"
-    return subprocess.Popen(
-        [str(exe), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
+    return subprocess.Popen([str(exe), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def test_cli_killed_and_resumed_writes_a_valid_dataset(tiny_dirs, toy_source, tmp_path):

@@ -38,16 +38,26 @@ def record_masks(root: Path, storage: str) -> Path:
     from lerobot_tag.envs.record import RecordConfig, record
 
     env = TagClutterEnvConfig(task="reach", image_size=32, target_mask=True, stream_cameras=["front"])
-    record(RecordConfig(env=env, root=str(root), repo_id=f"local/{root.name}", num_episodes=2,
-                        counterfactual=False, stream_storage=storage))
+    record(
+        RecordConfig(
+            env=env,
+            root=str(root),
+            repo_id=f"local/{root.name}",
+            num_episodes=2,
+            counterfactual=False,
+            stream_storage=storage,
+        )
+    )
     return root
 
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     base = tmp_path_factory.mktemp("tag_clutter")
-    return {"sidecar": record_masks(base / "masks_store", "sidecar"),
-            "image": record_masks(base / "masks_feature", "image")}
+    return {
+        "sidecar": record_masks(base / "masks_store", "sidecar"),
+        "image": record_masks(base / "masks_feature", "image"),
+    }
 
 
 def source_masks_and_frames(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -70,10 +80,22 @@ def test_cli_erases_with_the_datasets_masks(recorded, tmp_path):
     src, out = recorded["sidecar"], tmp_path / "out"
     exe = Path(sys.executable).with_name("lerobot-tag-synthesize")
     proc = subprocess.run(
-        [str(exe), f"--dataset.repo_id=local/{src.name}", f"--dataset.root={src}", f"--output.root={out}",
-         "--cameras=front", "--masks=dataset", "--streams=erased", "--verify.enabled=false",
-         "--output.stream_storage=sidecar", *NO_MODELS],
-        env={**os.environ, "HF_HUB_OFFLINE": "1"}, capture_output=True, text=True, timeout=300,
+        [
+            str(exe),
+            f"--dataset.repo_id=local/{src.name}",
+            f"--dataset.root={src}",
+            f"--output.root={out}",
+            "--cameras=front",
+            "--masks=dataset",
+            "--streams=erased",
+            "--verify.enabled=false",
+            "--output.stream_storage=sidecar",
+            *NO_MODELS,
+        ],
+        env={**os.environ, "HF_HUB_OFFLINE": "1"},
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     report = json.loads((out / REPORT_NAME).read_text())
@@ -103,11 +125,23 @@ def test_cli_erases_with_the_datasets_masks(recorded, tmp_path):
 def test_local_executor_with_masks_from_a_feature(recorded, tmp_path, monkeypatch):
     src, out = recorded["image"], tmp_path / "out"
     saved = dict(os.environ)  # datatrove leaves DATATROVE_* variables in the process that ran a task
-    monkeypatch.setattr(sys, "argv", [
-        "lerobot-tag-synthesize", f"--dataset.repo_id=local/{src.name}", f"--dataset.root={src}",
-        f"--output.root={out}", "--masks=dataset", "--streams=erased", "--verify.enabled=false",
-        "--dilation_kernel=3", "--num_shards=2", "--executor=local", *NO_MODELS,
-    ])
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        [
+            "lerobot-tag-synthesize",
+            f"--dataset.repo_id=local/{src.name}",
+            f"--dataset.root={src}",
+            f"--output.root={out}",
+            "--masks=dataset",
+            "--streams=erased",
+            "--verify.enabled=false",
+            "--dilation_kernel=3",
+            "--num_shards=2",
+            "--executor=local",
+            *NO_MODELS,
+        ],
+    )
     try:
         cli.main()
     finally:
@@ -125,9 +159,13 @@ def test_local_executor_with_masks_from_a_feature(recorded, tmp_path, monkeypatc
 
 
 def test_a_dataset_without_masks_names_the_fix(toy_source, tmp_path):
-    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
-                           output=OutputSpec(root=str(tmp_path / "o")), cameras="front", masks="dataset",
-                           streams="erased")
+    cfg = SynthesizeConfig(
+        dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
+        output=OutputSpec(root=str(tmp_path / "o")),
+        cameras="front",
+        masks="dataset",
+        streams="erased",
+    )
     with pytest.raises(ValueError, match=r"has no observation\.images\.front_target_mask.*--env\.target_mask=true"):
         run(cfg)
     from lerobot_tag.synthesis.config import LocalExecutorConfig
@@ -138,8 +176,9 @@ def test_a_dataset_without_masks_names_the_fix(toy_source, tmp_path):
         run_distributed(cfg)  # before any shard task starts
     assert not (tmp_path / "o2.work" / "datatrove").exists()
     with pytest.raises(ValueError, match="add erased to --streams"):
-        SynthesizeConfig(dataset=DatasetSpec(repo_id="x"), output=OutputSpec(root="o"), masks="dataset",
-                         streams="background")
+        SynthesizeConfig(
+            dataset=DatasetSpec(repo_id="x"), output=OutputSpec(root="o"), masks="dataset", streams="background"
+        )
     with pytest.raises(ValueError, match="--masks='boxes'"):
         SynthesizeConfig(dataset=DatasetSpec(repo_id="x"), output=OutputSpec(root="o"), masks="boxes")
 
@@ -174,8 +213,13 @@ def test_only_the_models_the_settings_use_are_loaded(tiny_dirs, tmp_path):
     from lerobot_tag.synthesis.parse import InstructionCache, VLMTargetParser
     from lerobot_tag.synthesis.runner import build_synthesizer
 
-    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="x"), output=OutputSpec(root=str(tmp_path / "o")),
-                           masks="dataset", streams="erased", device="cpu")
+    cfg = SynthesizeConfig(
+        dataset=DatasetSpec(repo_id="x"),
+        output=OutputSpec(root=str(tmp_path / "o")),
+        masks="dataset",
+        streams="erased",
+        device="cpu",
+    )
     cfg.models.vlm, cfg.models.detector, cfg.models.tracker = tiny_dirs["vlm"], "none/detector", "none/tracker"
     synth = build_synthesizer(cfg, InstructionCache(None))  # verification needs the VLM, nothing else
     assert isinstance(synth.parser, VLMTargetParser)
@@ -188,16 +232,23 @@ def test_copy_source_keeps_the_source_files_and_writes_only_the_store(recorded, 
     """--output.copy_source: the cameras are the source's files byte for byte (no second encode), the store
     holds the Telea frames under the source's indices and states, and training's reader reads them."""
     src, out = recorded["sidecar"], tmp_path / "out"
-    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id=f"local/{src.name}", root=str(src)),
-                           output=OutputSpec(root=str(out), stream_storage="sidecar", copy_source=True),
-                           cameras="front", masks="dataset", streams="erased")
+    cfg = SynthesizeConfig(
+        dataset=DatasetSpec(repo_id=f"local/{src.name}", root=str(src)),
+        output=OutputSpec(root=str(out), stream_storage="sidecar", copy_source=True),
+        cameras="front",
+        masks="dataset",
+        streams="erased",
+    )
     cfg.verify.enabled = False
     cfg.models.vlm, cfg.models.detector, cfg.models.tracker = "none/vlm", "none/detector", "none/tracker"
     run(cfg)
 
     def files(root: Path) -> dict:
-        return {p.relative_to(root): p.read_bytes() for p in root.rglob("*")
-                if p.is_file() and "counterfactual" not in p.relative_to(root).parts and p.name != REPORT_NAME}
+        return {
+            p.relative_to(root): p.read_bytes()
+            for p in root.rglob("*")
+            if p.is_file() and "counterfactual" not in p.relative_to(root).parts and p.name != REPORT_NAME
+        }
 
     assert files(out) == files(src) and any(p.suffix == ".mp4" for p in files(src))
     masks, frames = source_masks_and_frames(src)

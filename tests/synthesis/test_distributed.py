@@ -98,7 +98,7 @@ def assert_same_dataset(ref_root, got_root, ref_episodes=(0, 1, 2), store=False)
             a, b = ref[i], got[got_index]
             assert int(b["episode_index"]) == new_ep and int(b["index"]) == got_index
             for k in [*keys, "task"]:
-                assert (torch.equal(a[k], b[k]) if isinstance(a[k], torch.Tensor) else a[k] == b[k]), (i, k)
+                assert torch.equal(a[k], b[k]) if isinstance(a[k], torch.Tensor) else a[k] == b[k], (i, k)
             for k in STREAMS:
                 want[k].append(a[k])
             got_index += 1
@@ -137,14 +137,26 @@ def test_a_killed_run_resumes_without_redoing_finished_episodes(tiny_dirs, toy_s
     """SIGKILL to the whole run (the CLI, datatrove's pool and its workers) right after shard 0 finished its
     first episode; the rerun skips the completed task, resumes the other and renumbers the frame store."""
     out, work = tmp_path / "out", tmp_path / "out.work"
-    args = args_for(tiny_dirs, toy_source, out, "--num_shards=2", "--executor=local", "--executor.workers=2",
-                    "--output.stream_storage=sidecar")
+    args = args_for(
+        tiny_dirs,
+        toy_source,
+        out,
+        "--num_shards=2",
+        "--executor=local",
+        "--executor.workers=2",
+        "--output.stream_storage=sidecar",
+    )
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
 
     def start(name):
         log = open(tmp_path / name, "w")  # noqa: SIM115 (closed by the caller)
-        return subprocess.Popen([str(BIN / "lerobot-tag-synthesize"), *args], env=env, stdout=log,
-                                stderr=subprocess.STDOUT, start_new_session=True), log
+        return subprocess.Popen(
+            [str(BIN / "lerobot-tag-synthesize"), *args],
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        ), log
 
     proc, log = start("first.log")
     first = work / "shards" / "shard-00000.work" / "episodes" / "ep_000000.json"
@@ -184,9 +196,18 @@ def test_empty_shards_and_chosen_episodes_merge(scripted, toy_source, tmp_path, 
     ref = tmp_path / "ref"
     runner.run(config(toy_source, ref))
     out = tmp_path / "out"
-    report = synthesize(["--dataset.repo_id=local/toy_source", f"--dataset.root={toy_source}", f"--output.root={out}",
-                         "--cameras=front", "--dataset.episodes=[0,2]", "--num_shards=4", "--executor.type=local",
-                         "--output.stream_storage=sidecar"])
+    report = synthesize(
+        [
+            "--dataset.repo_id=local/toy_source",
+            f"--dataset.root={toy_source}",
+            f"--output.root={out}",
+            "--cameras=front",
+            "--dataset.episodes=[0,2]",
+            "--num_shards=4",
+            "--executor.type=local",
+            "--output.stream_storage=sidecar",
+        ]
+    )
     assert [s["episodes"] for s in report["shards"]] == [[0], [2], [], []]
     assert [e["output_episode_index"] for e in report["episodes"]] == [0, 1]
     assert_same_dataset(ref, out, ref_episodes=(0, 2), store=True)
@@ -201,7 +222,7 @@ def fake_slurm(tmp_path, monkeypatch):
     calls.mkdir()
     (bin_dir / "sbatch").write_text(
         "#!/bin/bash\n"
-        f'n=$(( $(ls {calls} | grep -c args) + 101 ))\n'
+        f"n=$(( $(ls {calls} | grep -c args) + 101 ))\n"
         f'printf "%s\\n" "$@" > {calls}/$n.args\n'
         f'cp "${{@: -1}}" {calls}/$n.sh\n'
         'echo "Submitted batch job $n"\n'
@@ -213,9 +234,17 @@ def fake_slurm(tmp_path, monkeypatch):
     return calls
 
 
-SLURM = ["--num_shards=2", "--executor.type=slurm", "--executor.partition=gpu-a100", "--executor.cpus_per_task=6",
-         "--executor.gpus_per_task=1", "--executor.mem_per_cpu_gb=3", "--executor.time=02:30:00",
-         "--executor.workers=2", '--executor.sbatch_args={"account": "proj42"}']
+SLURM = [
+    "--num_shards=2",
+    "--executor.type=slurm",
+    "--executor.partition=gpu-a100",
+    "--executor.cpus_per_task=6",
+    "--executor.gpus_per_task=1",
+    "--executor.mem_per_cpu_gb=3",
+    "--executor.time=02:30:00",
+    "--executor.workers=2",
+    '--executor.sbatch_args={"account": "proj42"}',
+]
 
 
 def test_slurm_dry_run_writes_the_sbatch_scripts_and_submits_nothing(
@@ -224,16 +253,27 @@ def test_slurm_dry_run_writes_the_sbatch_scripts_and_submits_nothing(
     calls = fake_slurm(tmp_path, monkeypatch)
     logs = tmp_path / "slurm_logs"
     out = tmp_path / "out"
-    assert synthesize(args_for(tiny_dirs, toy_source, out, *SLURM, f"--executor.logs_dir={logs}",
-                               "--executor.dry_run=true")) is None
+    assert (
+        synthesize(
+            args_for(tiny_dirs, toy_source, out, *SLURM, f"--executor.logs_dir={logs}", "--executor.dry_run=true")
+        )
+        is None
+    )
     assert list(calls.iterdir()) == [] and not out.exists()
 
     shard_script = (logs / "shards" / "launch_script.slurm").read_text()
-    for line in ("#SBATCH --partition=gpu-a100", "#SBATCH --cpus-per-task=6", "#SBATCH --gpus=1",
-                 "#SBATCH --mem-per-cpu=3G", "#SBATCH --time=02:30:00", "#SBATCH --array=0-1%2",
-                 "#SBATCH --account=proj42", "#SBATCH --job-name=lerobot_tag_synthesize",
-                 f"#SBATCH --output={logs}/shards/slurm_logs/%A_%a.out",
-                 f"launch_pickled_pipeline {logs}/shards/executor.pik"):
+    for line in (
+        "#SBATCH --partition=gpu-a100",
+        "#SBATCH --cpus-per-task=6",
+        "#SBATCH --gpus=1",
+        "#SBATCH --mem-per-cpu=3G",
+        "#SBATCH --time=02:30:00",
+        "#SBATCH --array=0-1%2",
+        "#SBATCH --account=proj42",
+        "#SBATCH --job-name=lerobot_tag_synthesize",
+        f"#SBATCH --output={logs}/shards/slurm_logs/%A_%a.out",
+        f"launch_pickled_pipeline {logs}/shards/executor.pik",
+    ):
         assert line in shard_script, line
     if sys.prefix != sys.base_prefix:
         assert f"source {sys.prefix}/bin/activate" in shard_script
@@ -251,8 +291,17 @@ def test_slurm_dry_run_writes_the_sbatch_scripts_and_submits_nothing(
 
     # the run's settings are recorded: a changed rerun is refused before anything is submitted
     with pytest.raises(ValueError, match="different settings.*max_attempts"):
-        synthesize(args_for(tiny_dirs, toy_source, out, *SLURM, f"--executor.logs_dir={logs}",
-                            "--executor.dry_run=true", "--max_attempts=5"))
+        synthesize(
+            args_for(
+                tiny_dirs,
+                toy_source,
+                out,
+                *SLURM,
+                f"--executor.logs_dir={logs}",
+                "--executor.dry_run=true",
+                "--max_attempts=5",
+            )
+        )
 
 
 @pytest.mark.slow
@@ -262,13 +311,27 @@ def test_slurm_jobs_run_the_pickled_pipeline_like_slurm_does(tiny_dirs, toy_sour
     executor (in this process, which spares an import of torch); the result equals the unsharded run."""
     fake_slurm(tmp_path, monkeypatch)
     logs, out = tmp_path / "logs", tmp_path / "out"
-    synthesize(args_for(tiny_dirs, toy_source, out, *SLURM, f"--executor.logs_dir={logs}", "--executor.dry_run=true",
-                        "--executor.cpus_per_task=1"))  # the two jobs share this machine's cores
+    synthesize(
+        args_for(
+            tiny_dirs,
+            toy_source,
+            out,
+            *SLURM,
+            f"--executor.logs_dir={logs}",
+            "--executor.dry_run=true",
+            "--executor.cpus_per_task=1",
+        )
+    )  # the two jobs share this machine's cores
 
     def job(executor, task):
         env = {**os.environ, "SLURM_ARRAY_TASK_ID": str(task), "SLURM_NODELIST": "node1", "SLURM_JOB_ID": "7"}
-        return subprocess.Popen([str(BIN / "launch_pickled_pipeline"), str(logs / executor / "executor.pik")],
-                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        return subprocess.Popen(
+            [str(BIN / "launch_pickled_pipeline"), str(logs / executor / "executor.pik")],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
 
     array = [job("shards", 0), job("shards", 1)]
     for p in array:
@@ -288,9 +351,13 @@ def test_slurm_submits_the_merge_after_the_shard_array(tiny_dirs, toy_source, tm
     assert synthesize(args_for(tiny_dirs, toy_source, out, *SLURM)) is None
     submitted = {p.stem: p.read_text() for p in calls.glob("*.args")}
     scripts = {p.stem: p.read_text() for p in calls.glob("*.sh")}
-    jobs = {name: j for j, s in scripts.items() if "launch_pickled_pipeline" in s  # not datatrove's stats jobs
-            for name in ("lerobot_tag_synthesize", "lerobot_tag_synthesize_merge")
-            if f"#SBATCH --job-name={name}\n" in s}
+    jobs = {
+        name: j
+        for j, s in scripts.items()
+        if "launch_pickled_pipeline" in s  # not datatrove's stats jobs
+        for name in ("lerobot_tag_synthesize", "lerobot_tag_synthesize_merge")
+        if f"#SBATCH --job-name={name}\n" in s
+    }
     shard_job, merge_job = jobs["lerobot_tag_synthesize"], jobs["lerobot_tag_synthesize_merge"]
     assert "--export=ALL,RUN_OFFSET=0" in submitted[shard_job] and "#SBATCH --gpus=1" in scripts[shard_job]
     assert f"--dependency=afterok:{shard_job}" in submitted[merge_job]
@@ -300,9 +367,12 @@ def test_slurm_submits_the_merge_after_the_shard_array(tiny_dirs, toy_source, tm
 
 def test_bad_executor_settings_name_the_fix(toy_source, tmp_path, capsys, monkeypatch):
     def cfg(executor, **kw):
-        return SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
-                                output=OutputSpec(root=str(tmp_path / "o"), **kw.pop("output", {})),
-                                executor=executor, **kw)
+        return SynthesizeConfig(
+            dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
+            output=OutputSpec(root=str(tmp_path / "o"), **kw.pop("output", {})),
+            executor=executor,
+            **kw,
+        )
 
     with pytest.raises(ValueError, match="--shard_index=1 picks one shard.*drop --shard_index"):
         cfg(LocalExecutorConfig(), num_shards=2, shard_index=1)
@@ -320,11 +390,19 @@ def test_bad_executor_settings_name_the_fix(toy_source, tmp_path, capsys, monkey
     cfg(LocalExecutorConfig(), num_shards=2, output={"stream_storage": "sidecar"})
     # options of the other executor are parse errors
     with pytest.raises(SystemExit):
-        synthesize(["--dataset.repo_id=x", f"--output.root={tmp_path / 'o'}", "--executor.type=local",
-                    "--executor.partition=gpu"])
+        synthesize(
+            [
+                "--dataset.repo_id=x",
+                f"--output.root={tmp_path / 'o'}",
+                "--executor.type=local",
+                "--executor.partition=gpu",
+            ]
+        )
     assert "`partition` are not valid for LocalExecutorConfig" in capsys.readouterr().err
     assert cli.executor_shorthand(["--executor=slurm", "--executor.partition=p"]) == [
-        "--executor.type=slurm", "--executor.partition=p"]
+        "--executor.type=slurm",
+        "--executor.partition=p",
+    ]
     with pytest.raises(RuntimeError, match="shard 0 .* is not finished.*Rerun the same command"):
         merge_shards(cfg(LocalExecutorConfig(), num_shards=2))
     monkeypatch.setenv("PATH", str(tmp_path / "no_slurm_here"))

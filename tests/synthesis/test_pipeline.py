@@ -77,9 +77,7 @@ def test_verification_failures_retry_from_detection_then_pass(scripted):
 def test_episode_dropped_after_three_failed_attempts(scripted):
     det = scripted.Detector({}, default=SMALL)
     synth = make(scripted, det, verifier=scripted.Verifier(failures=99))
-    result = synth.run_episode(
-        7, "pick up the red block", {"observation.images.front": frames()}, streams=("erased",)
-    )
+    result = synth.run_episode(7, "pick up the red block", {"observation.images.front": frames()}, streams=("erased",))
     rep = result.report
     assert not rep.kept and "all 3 attempts failed" in rep.drop_reason
     assert len(rep.streams[0].attempts) == 3 and result.erased == {} and result.masks == {}

@@ -79,12 +79,8 @@ def test_real_components_drop_an_episode_that_never_verifies(tiny_dirs, vlm, vid
         settings=PipelineSettings(max_area_fraction=1.0, max_boxes=2),
     )
     synth.parser.describe_target = lambda instruction, frames: "red block"  # a phrase the tiny vocab knows
-    synth.verifier.vlm.ask = lambda images, prompt, max_new_tokens=None: (
-        "target_visible: yes, scene_damaged: no"
-    )
-    rep = synth.run_episode(
-        0, "pick up the red block", {"observation.images.front": video}, streams=("erased",)
-    ).report
+    synth.verifier.vlm.ask = lambda images, prompt, max_new_tokens=None: "target_visible: yes, scene_damaged: no"
+    rep = synth.run_episode(0, "pick up the red block", {"observation.images.front": video}, streams=("erased",)).report
     assert not rep.kept
     att = rep.streams[0].attempts
     assert [a.threshold for a in att] == [0.35, 0.40, 0.45][: len(att)]

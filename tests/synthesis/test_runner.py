@@ -164,8 +164,11 @@ def test_sidecar_output_stores_the_frames_the_features_hold(scripted, toy_source
     from lerobot_tag.datasets.frame_store import FrameStore
 
     run(config(toy_source, tmp_path / "features"), synthesizer=Counting(scripted, drop={1}))
-    cfg = SynthesizeConfig(dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
-                           output=OutputSpec(root=str(tmp_path / "store"), stream_storage="sidecar"), cameras="front")
+    cfg = SynthesizeConfig(
+        dataset=DatasetSpec(repo_id="local/toy_source", root=str(toy_source)),
+        output=OutputSpec(root=str(tmp_path / "store"), stream_storage="sidecar"),
+        cameras="front",
+    )
     run(cfg, synthesizer=Counting(scripted, drop={1}))
     ref = LeRobotDataset("local/toy_source_tag", root=tmp_path / "features")
     ds = LeRobotDataset("local/toy_source_tag", root=tmp_path / "store")

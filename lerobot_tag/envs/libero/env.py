@@ -161,8 +161,9 @@ class TagLiberoEnv(LiberoEnv):
     def _add_streams(self, pixels: dict[str, np.ndarray], new_episode: bool) -> None:
         enabled = [s for s in naming.Stream if self.streams[s]]
         for cam in self.stream_cameras:
-            pixels.update(self._scene.streams(self.camera(cam), cam, enabled, self._hidden, self._background,
-                                              new_episode))
+            pixels.update(
+                self._scene.streams(self.camera(cam), cam, enabled, self._hidden, self._background, new_episode)
+            )
 
     def _keep_frame(self, pixels: dict[str, np.ndarray]) -> None:
         """The first camera as LeRobot's ``render`` shows it: lerobot-eval's videos then cost no extra render

@@ -127,8 +127,15 @@ class SceneRenderer:
         model = self.model
         return bool(model.cam_bodyid[model.camera(camera).id] != 0)
 
-    def streams(self, camera: str, key: str, streams: Iterable[Stream], hidden: Mapping[Stream, np.ndarray],
-                backgrounds: dict[str, np.ndarray], new_episode: bool) -> dict[str, np.ndarray]:
+    def streams(
+        self,
+        camera: str,
+        key: str,
+        streams: Iterable[Stream],
+        hidden: Mapping[Stream, np.ndarray],
+        backgrounds: dict[str, np.ndarray],
+        new_episode: bool,
+    ) -> dict[str, np.ndarray]:
         """The ``streams`` of ``camera`` (LeRobot name ``key``), by their observation keys, in ``Stream`` order.
 
         The background is rendered at a new episode, or at every call for a moving camera, and kept in

@@ -57,8 +57,10 @@ def source_stats(pretrained_path: str) -> dict[str, dict[str, Tensor]] | None:
         if step.get("registry_name") == NORMALIZER_STEP and step.get("state_file"):
             state_file = _checkpoint_file(pretrained_path, step["state_file"])
             if state_file is None:
-                raise FileNotFoundError(f"{pretrained_path}'s preprocessor names {step['state_file']}, which is "
-                                        "missing; download the whole checkpoint.")
+                raise FileNotFoundError(
+                    f"{pretrained_path}'s preprocessor names {step['state_file']}, which is "
+                    "missing; download the whole checkpoint."
+                )
             stats: dict[str, dict[str, Tensor]] = {}
             for flat, tensor in load_file(str(state_file)).items():
                 key, stat = flat.rsplit(".", 1)
@@ -74,8 +76,11 @@ def convert_checkpoint(cfg: ConvertConfig, policy_cls, make_processors: Callable
     policy.save_pretrained(out)
     stats = source_stats(cfg.pretrained_path)
     if stats is None:
-        logging.warning("%s has no saved normalization stats: the converted processors normalize nothing until "
-                        "lerobot-train fills in a dataset's.", cfg.pretrained_path)
+        logging.warning(
+            "%s has no saved normalization stats: the converted processors normalize nothing until "
+            "lerobot-train fills in a dataset's.",
+            cfg.pretrained_path,
+        )
     pre, post = make_processors(policy.config, dataset_stats=stats)
     pre.save_pretrained(out)
     post.save_pretrained(out)
@@ -92,8 +97,10 @@ def convert_commands(policy_cls, make_processors: Callable) -> tuple[Callable[..
     @parser.wrap()
     def convert_cli(cfg: ConvertConfig) -> None:
         out = convert(cfg)
-        print(f"{policy_cls.name} checkpoint with {policy_cls.name} processors at {out}; "
-              f"train with lerobot-train --policy.path={out}")
+        print(
+            f"{policy_cls.name} checkpoint with {policy_cls.name} processors at {out}; "
+            f"train with lerobot-train --policy.path={out}"
+        )
 
     def main() -> None:
         logging.basicConfig(level=logging.INFO)

@@ -86,7 +86,6 @@ MODEL_SIZES: dict[str, ModelSize] = {
 }
 
 
-
 def apply_paligemma_size(config, tiny_tokenizer_max_length: int | None = None) -> None:
     """Fill the resolution and prompt length left unset with the size's values (``tokenizer_max_length``:
     ``tiny_tokenizer_max_length`` if given, else the size's), the base policy's defaults for the full size."""
@@ -94,10 +93,13 @@ def apply_paligemma_size(config, tiny_tokenizer_max_length: int | None = None) -
     if size is None:
         fill_size_defaults(config, base_defaults(config.tag_base_config, PALIGEMMA_SIZED_FIELDS))
         return
-    fill_size_defaults(config, {
-        "image_resolution": size.image_resolution,
-        "tokenizer_max_length": tiny_tokenizer_max_length or size.tokenizer_max_length,
-    })
+    fill_size_defaults(
+        config,
+        {
+            "image_resolution": size.image_resolution,
+            "tokenizer_max_length": tiny_tokenizer_max_length or size.tokenizer_max_length,
+        },
+    )
     if config.image_resolution[0] % size.vision.patch_size:
         raise ValueError(
             f"image_resolution {config.image_resolution} is not a multiple of the patch size "

@@ -26,7 +26,9 @@ def swap_step(config, frames_root: str | None = None) -> CounterfactualSwapProce
 def tokenizer_step(config, **kwargs) -> TAGTokenizerProcessorStep:
     """LeRobot's tokenizer step on the config's tokenizer (a built-in word tokenizer for small sizes)."""
     return TAGTokenizerProcessorStep(
-        tokenizer_name=config.resolved_tokenizer_name, max_length=config.tokenizer_max_length, padding_side="right",
+        tokenizer_name=config.resolved_tokenizer_name,
+        max_length=config.tokenizer_max_length,
+        padding_side="right",
         **kwargs,
     )
 

@@ -23,11 +23,17 @@ class TAGPI0Pytorch(PaliGemmaPrefixAdapter, GuidedSamplerMixin, PI0Pytorch):
         if config.size is None:
             super().__init__(config, rtc_processor=rtc_processor)
             return
-        init_small_pi_model(self, config, rtc_processor, PaliGemmaWithExpertModel, lambda width: {
-            "state_proj": nn.Linear(config.max_state_dim, width),
-            "action_time_mlp_in": nn.Linear(2 * width, width),
-            "action_time_mlp_out": nn.Linear(width, width),
-        })
+        init_small_pi_model(
+            self,
+            config,
+            rtc_processor,
+            PaliGemmaWithExpertModel,
+            lambda width: {
+                "state_proj": nn.Linear(config.max_state_dim, width),
+                "action_time_mlp_in": nn.Linear(2 * width, width),
+                "action_time_mlp_out": nn.Linear(width, width),
+            },
+        )
 
     def tag_denoise(self, prefix: PaliGemmaPrefix, x_t: Tensor, timestep: Tensor) -> Tensor:
         # pi0's denoise_step clones the prefix KV cache itself, so the cache serves every step.

@@ -23,10 +23,17 @@ class TAGPI05Pytorch(PaliGemmaPrefixAdapter, GuidedSamplerMixin, PI05Pytorch):
         if config.size is None:
             super().__init__(config, rtc_processor=rtc_processor)
             return
-        init_small_pi_model(self, config, rtc_processor, PaliGemmaWithExpertModel, lambda width: {
-            "time_mlp_in": nn.Linear(width, width),
-            "time_mlp_out": nn.Linear(width, width),
-        }, expert_adarms=True)
+        init_small_pi_model(
+            self,
+            config,
+            rtc_processor,
+            PaliGemmaWithExpertModel,
+            lambda width: {
+                "time_mlp_in": nn.Linear(width, width),
+                "time_mlp_out": nn.Linear(width, width),
+            },
+            expert_adarms=True,
+        )
 
     def tag_denoise(self, prefix: PaliGemmaPrefix, x_t: Tensor, timestep: Tensor) -> Tensor:
         return self.denoise_step(prefix.pad_masks, prefix.past_key_values, x_t, timestep)

@@ -27,6 +27,7 @@ def two_pass_tag(
         return PI05Pytorch.denoise_step(policy.model, *pad_kv, x, t)
 
     cond, uncond = (paligemma_prefix(policy, PI05Policy, PI05Pytorch, b) for b in (cond_batch, uncond_batch))
-    x, norms = two_pass_euler(denoise, cond, uncond, noise, policy.config.num_inference_steps, guidance_scale,
-                              policy.config.guidance_interval)
+    x, norms = two_pass_euler(
+        denoise, cond, uncond, noise, policy.config.num_inference_steps, guidance_scale, policy.config.guidance_interval
+    )
     return x[:, :, : policy.config.output_features[ACTION].shape[0]], norms

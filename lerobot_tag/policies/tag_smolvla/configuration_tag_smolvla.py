@@ -98,12 +98,15 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
             )
         if self.resize_imgs_with_padding is not None and tuple(self.resize_imgs_with_padding) == _BASE_RESIZE:
             self.resize_imgs_with_padding = (size.image_size, size.image_size)
-        fill_size_defaults(self, {
-            "tokenizer_max_length": size.tokenizer_max_length,
-            "num_vlm_layers": size.num_vlm_layers,
-            "freeze_vision_encoder": False,  # trained from scratch: nothing frozen
-            "train_expert_only": False,
-        })
+        fill_size_defaults(
+            self,
+            {
+                "tokenizer_max_length": size.tokenizer_max_length,
+                "num_vlm_layers": size.num_vlm_layers,
+                "freeze_vision_encoder": False,  # trained from scratch: nothing frozen
+                "train_expert_only": False,
+            },
+        )
         size.check_image_size(self.resize_imgs_with_padding, self.model_size)
 
     def _check_expert_layers(self) -> None:

@@ -46,7 +46,12 @@ def two_pass_tag(
         return VLAFlowMatching.denoise_step(model, pad_kv[0], pad_kv[1], x, t)
 
     x, norms = two_pass_euler(
-        denoise, prefix(cond_batch), prefix(uncond_batch), noise, policy.config.num_steps, guidance_scale,
+        denoise,
+        prefix(cond_batch),
+        prefix(uncond_batch),
+        noise,
+        policy.config.num_steps,
+        guidance_scale,
         policy.config.guidance_interval,
     )
     actions = x[:, :, : policy.config.action_feature.shape[0]]

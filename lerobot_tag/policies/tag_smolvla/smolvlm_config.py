@@ -80,9 +80,20 @@ MODEL_SIZES: dict[str, SmolVLMSize] = {
     # ~3M parameters: 64 px images, patch 8 and pixel shuffle 2 (16 tokens per camera), 4 text layers
     # (self-attention and cross-attention alternate, as in SmolVLA), a 144-wide action expert.
     "tiny": SmolVLMSize(
-        text_width=192, text_mlp_dim=512, text_heads=6, text_kv_heads=2, text_head_dim=32,
-        vision_width=96, vision_mlp_dim=256, vision_depth=2, vision_heads=4, patch_size=8, scale_factor=2,
-        num_vlm_layers=4, image_size=64, tokenizer_max_length=16,
+        text_width=192,
+        text_mlp_dim=512,
+        text_heads=6,
+        text_kv_heads=2,
+        text_head_dim=32,
+        vision_width=96,
+        vision_mlp_dim=256,
+        vision_depth=2,
+        vision_heads=4,
+        patch_size=8,
+        scale_factor=2,
+        num_vlm_layers=4,
+        image_size=64,
+        tokenizer_max_length=16,
     ),
 }
 
