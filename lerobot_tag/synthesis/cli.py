@@ -19,7 +19,7 @@ import sys
 
 from lerobot.configs import parser
 
-from .cli_help import format_help
+from ..cli_help import format_help
 from .config import SynthesizeConfig
 from .runner import run
 

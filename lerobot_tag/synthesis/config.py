@@ -119,11 +119,11 @@ class LocalExecutorConfig(ExecutorConfig):
 class SlurmExecutorConfig(ExecutorConfig):
     partition: str = ""  # required; `sinfo --format="%R"` lists them
     time: str = "24:00:00"  # per shard job
-    cpus_per_task: int = 8
-    mem_per_cpu_gb: int = 4
+    cpus_per_task: int = 8  # --cpus-per-task of every job (shard or merge); each shard's torch threads too
+    mem_per_cpu_gb: int = 4  # memory per CPU of every job, in GB
     gpus_per_task: int = 1  # the merge job asks for none
     workers: int = -1  # shard jobs running at once (the array's %N limit); -1: as many as Slurm allows
-    job_name: str = "lerobot_tag_synthesize"
+    job_name: str = "lerobot_tag_synthesize"  # the shard jobs' name; the merge job's gets "_merge" appended
     qos: str = ""  # empty: the cluster's default
     # Shell line that makes lerobot-tag-synthesize importable on the nodes; default: activate the virtual
     # environment running this command, if any.

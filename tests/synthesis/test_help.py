@@ -1,39 +1,21 @@
 """``lerobot-tag-synthesize --help``: every option listed once, every numeric option with its default."""
 
 import dataclasses
-import re
 import sys
 import typing
 
 import pytest
+from help_output import entries, undocumented
 
+from lerobot_tag.cli_help import default_text
 from lerobot_tag.synthesis import cli
-from lerobot_tag.synthesis.cli_help import default_text
 from lerobot_tag.synthesis.config import ExecutorConfig, SlurmExecutorConfig, SynthesizeConfig
-
-OPTION = re.compile(r"^  (-h, )?(--[\w.]+)")
 
 
 def help_text(args, monkeypatch, capsys) -> str:
     monkeypatch.setattr(sys, "argv", ["lerobot-tag-synthesize", *args])
     cli.main()
     return capsys.readouterr().out
-
-
-def entries(text: str) -> dict[str, list[str]]:
-    """Option -> the text of each entry listing it (an entry runs until the next option or a blank line)."""
-    out: dict[str, list[str]] = {}
-    current = None
-    for line in text.splitlines():
-        m = OPTION.match(line)
-        if m:
-            current = m.group(2)
-            out.setdefault(current, []).append(line)
-        elif current and line.startswith("    "):
-            out[current][-1] += " " + line
-        else:
-            current = None
-    return {k: [" ".join(e.split()) for e in v] for k, v in out.items()}
 
 
 def fields(cls, prefix="") -> dict[str, dataclasses.Field]:
@@ -65,6 +47,7 @@ def check(text: str, expected: dict) -> None:
             assert f"(default: {default_text(default_of(f))})" in entry, entry
         assert "(default: " in entry, entry
         assert "{'option_strings'" not in entry  # a bare % in a comment would print argparse internals
+    assert undocumented(text) == {}  # every option has a description as well as its default
 
 
 def test_help_lists_each_option_once_with_defaults(monkeypatch, capsys):
