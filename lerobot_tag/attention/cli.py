@@ -15,6 +15,7 @@ camera's patches is turned into the target's and the distractors' attention shar
 
 import json
 import logging
+import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -24,8 +25,10 @@ from tqdm import tqdm
 from lerobot.configs import parser
 
 from ..atomic import write_atomic
+from ..cli_help import doc_summary, print_help_if_asked
 from .provenance import provenance
 
+USAGE = "%(prog)s --policy_path=CHECKPOINT [--settings='[d6,near]'] [--num_scenes=100] [--option=value ...]"
 # The settings that change a scene's numbers: a rerun into the same output_dir must keep them.
 IDENTITY = (
     "policy_sha256",
@@ -41,25 +44,25 @@ IDENTITY = (
 
 @dataclass
 class AttentionConfig:
-    policy_path: str = "checkpoints/tag_pi0_tiny_reach"
+    policy_path: str = "checkpoints/tag_pi0_tiny_reach"  # a TAG checkpoint folder (its pretrained_model)
     # Experiment setting names (lerobot_tag.experiment.plan.parse_setting): d6, near, lookalike+d6, nominal...
     settings: list[str] = field(default_factory=lambda: ["d6", "near"])
     first_seed: int = 100_000  # the experiment's eval_seed: episodes lerobot-eval --seed=100000 runs
-    num_scenes: int = 100
+    num_scenes: int = 100  # scenes per setting: reset seeds first_seed .. first_seed + num_scenes - 1
     seeds: list[int] | None = None  # explicit reset seeds instead of first_seed .. first_seed + num_scenes - 1
-    image_size: int = 64
+    image_size: int = 64  # camera image side the scenes are rendered at (the checkpoint's training size)
     camera: str = "front"  # the guided camera whose patches are measured
-    guidance_scale: float = 1.25
-    uncond_mode: str = "background"
+    guidance_scale: float = 1.25  # the guided chunk's scale w (compared with w = 1; 1 itself is refused)
+    uncond_mode: str = "background"  # the guided chunk's uncond image: background, black, erase, gray_mask, black_mask
     noise_seed: int = 0  # the chunk's noise is seeded with noise_seed + reset seed (same for w = 1 and guided)
-    patch_min_fraction: float = 0.0  # a patch is an object's if more than this fraction of its pixels are
-    num_figures: int = 1  # per setting
+    patch_min_fraction: float = 0.0  # a patch is an object's if more than this fraction of its pixels are the object's
+    num_figures: int = 1  # the first scenes of each setting that also get a figure (seed<seed>.png)
     batch_size: int = 10  # scenes per policy call (one JSON per scene all the same)
     # The experiment run the checkpoint is (prob0.1_seed1, ...), for the report's join with its cells (only
     # cells that record this checkpoint's sha256 are joined); None: found from that sha256.
     experiment_run: str | None = None
-    output_dir: str = "outputs/attention/tag_pi0_tiny_reach"
-    device: str = "cpu"
+    output_dir: str = "outputs/attention/tag_pi0_tiny_reach"  # one JSON (+ .npz) per scene, and run.json
+    device: str = "cpu"  # torch device the policy runs on (cpu, cuda, ...)
     # torch intra-op threads (None: torch's default). 1 suits the tiny model on a shared CPU: its ops are too
     # small to gain from more, and beside other busy processes OpenMP's synchronisation slows each one ~50x
     # (200 scenes: 5 min 44 s with 2 threads, 24 s with 1, on this project's 2-core VM under load).
@@ -195,6 +198,15 @@ def attention_cli(cfg: AttentionConfig) -> None:
 
 
 def main() -> None:
+    if print_help_if_asked(
+        AttentionConfig,
+        "lerobot-tag-attention",
+        sys.argv[1:],
+        USAGE,
+        doc_summary(__doc__),
+        "Full guide: docs/attention.md.",
+    ):
+        return
     logging.basicConfig(level=logging.INFO)
     attention_cli()
 

@@ -36,23 +36,33 @@ class TagClutterEnvConfig(EnvConfig):
     grounding metrics to (lerobot-eval itself aggregates only success and reward).
     """
 
+    # reach | pick_place, each also with _near (near colours around the target) or _lookalike (near colours and
+    # sizes, the size named in the instruction): reach_near, pick_place_lookalike, ...
     task: str | None = "reach"
-    fps: int = FPS
-    episode_length: int | None = None  # None: 60 steps for reach, 150 for pick_place
-    num_distractors: int = 3
-    image_size: int = 96
-    erased: bool = False
-    background: bool = False
-    target_mask: bool = False
-    stream_cameras: list[str] = field(default_factory=lambda: list(CAMERAS))
+    fps: int = FPS  # control rate (40 ms steps); fixed, leave it unset
+    episode_length: int | None = None  # steps before the episode is cut; None: 60 for reach, 150 for pick_place
+    num_distractors: int = 3  # blocks besides the target, 0 to 6
+    image_size: int = 96  # side of every (square) camera image and stream, in pixels (32 to 640)
+    erased: bool = False  # render the <camera>_erased stream: the frame with the target erased
+    background: bool = False  # render the <camera>_background stream: the scene without movable objects and robot
+    target_mask: bool = False  # render the <camera>_target_mask stream: the target's pixels
+    stream_cameras: list[str] = field(default_factory=lambda: list(CAMERAS))  # cameras the streams are rendered for
+    # none | camera | lighting | texture | noise | layout | all, or a comma-separated list of them
     perturbation: str = "none"
-    perturbation_strength: float = 1.0
+    perturbation_strength: float = 1.0  # scales the perturbations (1: their nominal ranges; layout caps at 1), 0 to 3
     # The background stream: "render" (exact: movable objects and robot hidden) or "telea" / "ns" (the first
     # frame with them inpainted by OpenCV, as a real robot's background is made; see inpainted_background.py).
     background_source: str = "render"
+    # A JSONL file each episode appends its grounding metrics to (lerobot-eval itself aggregates only success and
+    # reward); None: not written.
     metrics_path: str | None = None
+    # Set from the options above (the env's observation and action features); a value given here is replaced.
     features: dict[str, PolicyFeature] = field(default_factory=dict)
+    # Set from the options above (env observation key -> LeRobot feature key); a value given here is replaced.
     features_map: dict[str, str] = field(default_factory=dict)
+    # Declared again only to document them (same defaults as LeRobot's EnvConfig):
+    max_parallel_tasks: int = 1  # lerobot-eval: tasks evaluated at once (tag_clutter is one task)
+    disable_env_checker: bool = True  # lerobot-eval: skip gymnasium's env checker (the recorder always skips it)
 
     def __post_init__(self):
         if self.task is None:

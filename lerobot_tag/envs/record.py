@@ -15,6 +15,7 @@ noise. Failed expert episodes are dropped (and their seeds skipped) unless ``--k
 import logging
 import os
 import shutil
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from .. import naming
+from ..cli_help import doc_summary, print_help_if_asked
 from ..datasets.frame_store import FrameStoreWriter
 from ..datasets.layout import check_stream_storage, pixel_layout
 from .configs import TagClutterEnvConfig
@@ -32,16 +34,17 @@ from .configs import TagClutterEnvConfig
 logger = logging.getLogger(__name__)
 STATE_NAMES = ["x", "y", "z", "gripper_opening"]
 ACTION_NAMES = ["dx", "dy", "dz", "grip"]
+USAGE = "%(prog)s [--env.task=reach] [--num_episodes=50] [--root=DIR] [--repo_id=ID] [--option=value ...]"
 
 
 @dataclass
 class RecordConfig:
     env: TagClutterEnvConfig = field(default_factory=TagClutterEnvConfig)
-    root: str | None = None  # local folder of the dataset (default: $HF_LEROBOT_HOME/<repo_id>)
-    repo_id: str | None = None  # default: local/tag_clutter_<task>
-    num_episodes: int = 50
-    seed: int = 0
-    noise_std: float = 0.3  # DART noise on the executed xyz action (action units)
+    root: str | None = None  # local folder of the dataset; None: $HF_LEROBOT_HOME/<repo_id>
+    repo_id: str | None = None  # the dataset's repo id; None: local/tag_clutter_<--env.task>
+    num_episodes: int = 50  # successful expert episodes to record (fewer only if --max_attempts_factor runs out)
+    seed: int = 0  # attempt n (from 0) is reset with seed + n; a failed attempt's seed is not reused
+    noise_std: float = 0.3  # DART noise on the executed xyz action (action units); the clean action is recorded
     # Which counterfactual streams (erased, background, target mask) of --env.stream_cameras to record.
     # Unset: all three, unless some --env.erased / --env.background / --env.target_mask is true, then
     # exactly those. true: all three. false: what those flags say (all off: cameras only).
@@ -52,12 +55,12 @@ class RecordConfig:
     # which LeRobot's reader decodes for every sample, swapped or not (image: once per row of the
     # action chunk). Target masks are PNG in every case (exact).
     stream_storage: str = "sidecar"
-    keep_failures: bool = False
+    keep_failures: bool = False  # also record the episodes the expert failed (dropped by default)
     max_attempts_factor: float = 1.5  # give up after num_episodes * factor seeds
-    resume: bool = False
-    overwrite: bool = False
-    push_to_hub: bool = False
-    private: bool = False
+    resume: bool = False  # append to the dataset at --root, continuing with the seeds it has not tried yet
+    overwrite: bool = False  # delete the dataset at --root first (without it, an existing --root is refused)
+    push_to_hub: bool = False  # push the finished dataset to the hub under --repo_id
+    private: bool = False  # with --push_to_hub: a private hub repository
 
     def __post_init__(self):
         if self.num_episodes < 1:
@@ -216,6 +219,10 @@ def summary(cfg: RecordConfig, ds: LeRobotDataset) -> str:
 
 
 def main() -> None:
+    if print_help_if_asked(
+        RecordConfig, "lerobot-tag-record", sys.argv[1:], USAGE, doc_summary(__doc__), "Full guide: docs/envs.md."
+    ):
+        return
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints a banner per video at its default level
     logging.basicConfig(level=logging.INFO)
     record_cli()

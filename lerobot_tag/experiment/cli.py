@@ -16,6 +16,7 @@ without ``--config_path`` never writes into a committed recipe's results or page
 import json
 import logging
 import platform
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from functools import cache
@@ -23,6 +24,7 @@ from pathlib import Path
 
 from lerobot.configs import parser
 
+from ..cli_help import doc_summary, print_help_if_asked
 from ..envs.inpainted_background import BACKGROUND_SOURCES
 from . import commands, provenance
 from .grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
@@ -36,29 +38,33 @@ logger = logging.getLogger(__name__)
 
 @dataclass
 class TrainSpec:
-    steps: int = 7000
-    batch_size: int = 32
-    save_freq: int = 1000
-    chunk_size: int = 10
-    n_action_steps: int = 5
-    lr: float = 3e-4
-    warmup_steps: int = 200
-    num_workers: int = 1
+    steps: int = 7000  # lerobot-train --steps; also the cosine schedule's decay steps (--policy.scheduler_decay_steps)
+    batch_size: int = 32  # lerobot-train --batch_size
+    save_freq: int = 1000  # lerobot-train --save_freq: a checkpoint every this many steps (the sensitivity curve's)
+    chunk_size: int = 10  # --policy.chunk_size: actions per sampled chunk
+    n_action_steps: int = 5  # --policy.n_action_steps: actions of each chunk executed before the next is sampled
+    lr: float = 3e-4  # --policy.optimizer_lr: the peak learning rate
+    warmup_steps: int = 200  # --policy.scheduler_warmup_steps
+    num_workers: int = 1  # lerobot-train --num_workers: data loader processes
 
 
 @dataclass
 class ExperimentConfig:
-    output_dir: str = "outputs/experiment"
+    output_dir: str = "outputs/experiment"  # data, checkpoints, lerobot-eval outputs and logs (not committed)
+    # One JSON per evaluation cell and per run's sensitivity, <results_dir>/<run>/<setting>/<cell>.json (the
+    # committed results the pages are generated from).
     results_dir: str = "outputs/experiment/results"
+    # The stages to run; they run in the order record, train, sensitivity, attention, eval, report whatever the list's.
     stages: list[str] = field(default_factory=lambda: list(STAGES))
     # Training data: scripted-expert demonstrations of this setting.
     train_setting: str = "nominal"
-    image_size: int = 64
-    num_episodes: int = 1000
-    noise_std: float = 0.3
+    image_size: int = 64  # camera image side, in pixels, for recording, training and evaluation
+    num_episodes: int = 1000  # expert demonstrations recorded (lerobot-tag-record --num_episodes)
+    noise_std: float = 0.3  # DART noise of the recorded episodes (lerobot-tag-record --noise_std)
     stream_storage: str = "sidecar"  # how the recorder stores the erased stream (sidecar | image | video)
-    record_seed: int = 0
-    seeds: list[int] = field(default_factory=lambda: [1, 2, 3])
+    record_seed: int = 0  # the recorder's first episode seed (lerobot-tag-record --seed)
+    seeds: list[int] = field(default_factory=lambda: [1, 2, 3])  # training seeds: one run per seed and prob
+    # --policy.counterfactual_prob of each training arm (0: the plain baseline), one run per seed and prob.
     counterfactual_probs: list[float] = field(default_factory=lambda: [0.1, 0.0])
     # The TAG policy types trained (each at model_size tiny); runs other than tag_pi0's are named after theirs.
     policy_types: list[str] = field(default_factory=lambda: [DEFAULT_POLICY_TYPE])
@@ -81,19 +87,19 @@ class ExperimentConfig:
     # (committed), on the first attention_scenes evaluation scenes of each attention setting; the report stage
     # writes attention.md beside docs_path from every folder there. Empty: no attention stage.
     attention_dir: str = ""
-    attention_settings: list[str] = field(default_factory=lambda: ["d6", "near"])
-    attention_scenes: int = 100
+    attention_settings: list[str] = field(default_factory=lambda: ["d6", "near"])  # the attention stage's settings
+    attention_scenes: int = 100  # the attention stage's scenes per setting (from eval_seed)
     train: TrainSpec = field(default_factory=TrainSpec)
     eval: EvalPlan = field(default_factory=EvalPlan)
-    eval_episodes: int = 100
-    eval_batch_size: int = 50
+    eval_episodes: int = 100  # episodes per evaluation cell (lerobot-eval --eval.n_episodes)
+    eval_batch_size: int = 50  # envs stepped together in each lerobot-eval (--eval.batch_size)
     # Cells evaluated at once, each its own lerobot-eval process (one core each at OMP_NUM_THREADS=1). The bases
     # runs used 3 on 2 cores (30 cells in 23 min); 2 against 3 workers has not been timed.
     eval_workers: int = 1
     # Held out: recording uses seeds record_seed .. record_seed + ~1.5 * num_episodes.
     eval_seed: int = 100_000
-    docs_path: str = "outputs/experiment/results.md"
-    images_dir: str = "outputs/experiment/images"
+    docs_path: str = "outputs/experiment/results.md"  # the results page the report stage writes
+    images_dir: str = "outputs/experiment/images"  # the plots of the results page (and of the attention page)
 
     def __post_init__(self):
         bad = [s for s in self.stages if s not in STAGES]
@@ -495,7 +501,19 @@ def experiment(cfg: ExperimentConfig) -> None:
             )
 
 
+USAGE = "%(prog)s [--config_path=experiments/<recipe>/config.yaml] [--stages='[train]'] [--option=value ...]"
+
+
 def main() -> None:
+    if print_help_if_asked(
+        ExperimentConfig,
+        "lerobot-tag-experiment",
+        sys.argv[1:],
+        USAGE,
+        doc_summary(__doc__),
+        'Full guide: README.md, "The experiment", and experiments/*/config.yaml.',
+    ):
+        return
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
     experiment()
 

@@ -167,17 +167,19 @@ class EvalPlan:
     ``interval_mode``, and w = 1.
     """
 
+    # Settings (nominal, d<N>, near, lookalike, a perturbation suite, joined with +) evaluated on the whole grid.
     grid_settings: list[str] = field(default_factory=lambda: ["nominal"])
-    suite_settings: list[str] = field(default_factory=list)
-    guidance_scales: list[float] = field(default_factory=lambda: list(GUIDANCE_SCALES))
-    uncond_modes: list[str] = field(default_factory=lambda: list(UNCOND_MODES))
-    suite_scales: list[float] = field(default_factory=lambda: [1.0, 1.25])
-    suite_mode: str = "background"
-    guide_baseline: bool = False
-    interval_settings: list[str] = field(default_factory=list)
-    interval_scales: list[float] = field(default_factory=lambda: [1.25, 2.0, 3.0])
+    suite_settings: list[str] = field(default_factory=list)  # settings evaluated at suite_scales x suite_mode only
+    guidance_scales: list[float] = field(default_factory=lambda: list(GUIDANCE_SCALES))  # the grid's scales w
+    uncond_modes: list[str] = field(default_factory=lambda: list(UNCOND_MODES))  # the grid's uncond modes
+    suite_scales: list[float] = field(default_factory=lambda: [1.0, 1.25])  # the scales of suite_settings
+    suite_mode: str = "background"  # the uncond mode of suite_settings
+    guide_baseline: bool = False  # also evaluate the counterfactual_prob=0 runs with guidance (w != 1)
+    interval_settings: list[str] = field(default_factory=list)  # settings that get the guidance-schedule sweep
+    interval_scales: list[float] = field(default_factory=lambda: [1.25, 2.0, 3.0])  # the sweep's scales w
+    # The sweep's guided flow-time intervals besides every step: first_half, second_half, middle.
     intervals: list[str] = field(default_factory=lambda: ["first_half", "second_half", "middle"])
-    interval_mode: str = "background"
+    interval_mode: str = "background"  # the sweep's uncond mode
 
     def cells(self, run: TrainRun) -> list[tuple[Setting, Cell]]:
         out: list[tuple[Setting, Cell]] = []
