@@ -19,7 +19,6 @@ load compresses the ratios. Goals: guided <= 1.3x plain on the CPU at the tiny s
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import platform
@@ -35,10 +34,10 @@ from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.policies.factory import get_policy_class
 
 import lerobot_tag
-from lerobot_tag import naming
+from lerobot_tag import naming, registry
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
-POLICY_TYPES = ("tag_pi0", "tag_pi05", "tag_smolvla")
+POLICY_TYPES = registry.names()
 BUSY_LOAD = 0.5
 
 
@@ -123,7 +122,7 @@ def run_policy(policy_type: str, args, device: str) -> dict:
     size = args.size
     camera_res = args.camera_res or (64 if size == "tiny" else 224)
     policy = build(policy_type, size, device, camera_res, args.chunk_size)
-    two_pass_tag = importlib.import_module(f"lerobot_tag.policies.{policy_type}.reference").two_pass_tag
+    two_pass_tag = registry.get(policy_type).reference.two_pass_tag
     from lerobot.policies.factory import make_pre_post_processors
 
     pre, _ = make_pre_post_processors(policy.config)

@@ -1,7 +1,7 @@
 """Where a TAG policy's action tokens look: attention capture, the target attention share, figures.
 
-- :mod:`.capture`: the action tokens' attention over the prefix, read by forward hooks for one call
-  (``capture_chunk``), through a per-family :class:`~.capture.AttentionLayout` (tag_pi0, tag_pi05);
+- :mod:`.capture`: the action tokens' attention over the prefix for one call (``capture_chunk``), through
+  the :class:`~lerobot_tag.guidance.adapter.AttentionLayout` each TAG type's adapter gives;
 - :mod:`.share`: patch coverage of an object mask and the attention share on it;
 - :mod:`.scene`: a tag_clutter scene of an experiment setting with exact target and distractor masks;
 - :mod:`.analysis`: one scene's plain and guided chunk and their shares;
@@ -9,7 +9,7 @@
 - :mod:`.cli`: ``lerobot-tag-attention``, resumable over scenes; :mod:`.report`: ``docs/attention.md``.
 
 It is a diagnostic beside the policy, not part of inference: nothing under :mod:`lerobot_tag.guidance`
-or the policies imports it.
+or the policies imports it (the layouts live with the adapters, on the interface of ``guidance.adapter``).
 """
 
 from .capture import ActionAttention, AttentionCapture, AttentionLayout, KeyLayout, capture_chunk, layout_for

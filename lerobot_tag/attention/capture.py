@@ -1,13 +1,13 @@
 """The attention the action tokens pay to the prefix, read off the model without changing its code.
 
-LeRobot's pi0 and pi05 run the action expert with eager attention at inference, and each of the
-expert's ``GemmaAttention`` modules returns its attention probabilities next to its output. Forward
-hooks on those modules copy the probabilities (mean over heads, action-token rows only) while one
-chunk is sampled and are removed when it is done, so the sampling itself, and the chunk it returns,
-are exactly those of a plain call. Nothing of LeRobot's model code is copied or patched.
+The layout records the action tokens' attention probabilities of every expert call while one chunk is
+sampled (pi0 and pi05: forward hooks on the expert's eager ``GemmaAttention`` modules, which return them;
+SmolVLA: a wrapper around its eager attention function), and stops when it is done, so the sampling
+itself, and the chunk it returns, are exactly those of a plain call. The mean over heads is kept.
 
-Where a policy keeps its attention modules and how its keys are laid out (which key columns are a
-camera's image patches) is the job of an :class:`AttentionLayout`, one per policy family.
+Where a policy's expert computes its attention and how its keys are laid out (which key columns are a
+camera's image patches) is the job of its :class:`~lerobot_tag.guidance.adapter.AttentionLayout`, which the
+policy's adapter gives (``tag_attention_layout``); this module knows no policy type.
 """
 
 from __future__ import annotations
@@ -17,87 +17,18 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from lerobot.policies.common.vla_utils import resize_with_pad_torch
-
 from .. import naming
-
-
-@dataclass(frozen=True)
-class KeyLayout:
-    """Which attention keys are a camera's image patches, and the patch grid they come from."""
-
-    cameras: dict[str, slice]  # full camera key -> its patch tokens among the keys
-    grid: tuple[int, int]  # patch rows, patch columns (row-major token order)
-    resolution: tuple[int, int]  # the model's image size (H, W), after its resize-with-pad
-
-    @property
-    def num_patches(self) -> int:
-        return self.grid[0] * self.grid[1]
-
-
-class AttentionLayout:
-    """What a policy family tells the capture: its expert's attention modules and its key layout."""
-
-    def modules(self, policy) -> list[nn.Module]:
-        """One attention module per expert layer whose forward returns ``(output, probs (B, H, Q, K))``."""
-        raise NotImplementedError
-
-    def num_action_queries(self, policy) -> int:
-        """The action tokens are the last this many query rows of each expert call."""
-        raise NotImplementedError
-
-    def keys(self, policy, batch: dict[str, Tensor]) -> KeyLayout:
-        raise NotImplementedError
-
-    def to_model_frame(self, policy, masks: Tensor) -> Tensor:
-        """Camera-sized masks (N, H, W) as the model sees the image: (N, *resolution), bool."""
-        raise NotImplementedError
-
-
-class PaliGemmaAttentionLayout(AttentionLayout):
-    """tag_pi0 and tag_pi05: the Gemma expert attends over ``[prefix KV cache; suffix]``.
-
-    The prefix is each camera's SigLIP patch tokens, cameras in ``image_features`` order with the
-    ones present in the batch first (as the base policy's ``_preprocess_images`` orders them), then
-    the language tokens. The suffix ends with the chunk's action tokens (pi0 puts a state token
-    before them, pi05 has none), so the action rows are the last ``chunk_size`` queries for both.
-    """
-
-    def modules(self, policy) -> list[nn.Module]:
-        return [layer.self_attn for layer in policy.model.paligemma_with_expert.gemma_expert.model.layers]
-
-    def num_action_queries(self, policy) -> int:
-        return policy.config.chunk_size
-
-    def keys(self, policy, batch: dict[str, Tensor]) -> KeyLayout:
-        vision = policy.model.paligemma_with_expert.paligemma.config.vision_config
-        resolution = tuple(policy.config.image_resolution)
-        grid = (resolution[0] // vision.patch_size, resolution[1] // vision.patch_size)
-        n = grid[0] * grid[1]
-        present = [k for k in policy.config.image_features if k in batch]
-        return KeyLayout({k: slice(i * n, (i + 1) * n) for i, k in enumerate(present)}, grid, resolution)
-
-    def to_model_frame(self, policy, masks: Tensor) -> Tensor:
-        resolution = tuple(policy.config.image_resolution)
-        if tuple(masks.shape[-2:]) == resolution:
-            return masks.bool()
-        # The base policy's own resize-with-pad (channels last), nearest so that a mask stays a mask.
-        resized = resize_with_pad_torch(masks.float()[..., None], *resolution, mode="nearest")
-        return resized[..., 0] > 0.5
-
-
-LAYOUTS: dict[str, AttentionLayout] = {"tag_pi0": PaliGemmaAttentionLayout(), "tag_pi05": PaliGemmaAttentionLayout()}
+from ..guidance.adapter import AttentionLayout, KeyLayout, TAGPolicyAdapter
 
 
 def layout_for(policy) -> AttentionLayout:
-    try:
-        return LAYOUTS[policy.name]
-    except KeyError:
-        raise NotImplementedError(
-            f"no attention layout for {policy.name!r} (known: {sorted(LAYOUTS)}). tag_smolvla needs one of its "
-            "own: its expert computes attention in SmolVLMWithExpertModel.eager_attention_forward, which returns "
-            "no probabilities, and half its layers cross-attend to projected VLM states; see docs/attention.md."
-        ) from None
+    """The policy's attention layout, from its adapter (``tag_attention_layout``)."""
+    return policy.tag_attention_layout()
+
+
+def has_layout(policy_cls: type) -> bool:
+    """Whether a TAG policy class provides an attention layout (the adapter hook is overridden)."""
+    return getattr(policy_cls, "tag_attention_layout", None) not in (None, TAGPolicyAdapter.tag_attention_layout)
 
 
 @dataclass
@@ -132,45 +63,40 @@ class ActionAttention:
 
 
 class AttentionCapture:
-    """Hooks on the expert's attention modules for the duration of a ``with`` block; ``result(B)``
-    after it. Every expert call inside the block (one per Euler step) is recorded."""
+    """The layout's recording for the duration of a ``with`` block; ``result(B)`` after it. Every expert call
+    inside the block (one per layer and Euler step) is recorded."""
 
     def __init__(self, policy, batch: dict[str, Tensor]):
         self.policy = policy
         self.layout = layout_for(policy)
         self.keys = self.layout.keys(policy, batch)
-        self.modules = self.layout.modules(policy)
-        self.num_actions = self.layout.num_action_queries(policy)
-        self._per_layer: list[list[Tensor]] = [[] for _ in self.modules]
-        self._handles: list = []
+        self.num_layers = self.layout.num_layers(policy)
+        self._per_layer: list[list[Tensor]] = [[] for _ in range(self.num_layers)]
+        self._recording = None
 
-    def _hook(self, layer: int):
-        def hook(module, args, output):
-            probs = output[1] if isinstance(output, tuple) and len(output) > 1 else None
-            if probs is None:
-                raise RuntimeError(
-                    f"{type(module).__name__} returned no attention probabilities: the expert is not running eager "
-                    "attention (LeRobot's pi0/pi05 denoise step sets it; a compiled or sdpa model returns none)."
-                )
-            self._per_layer[layer].append(probs[:, :, -self.num_actions :].detach().float().mean(dim=1))
-
-        return hook
+    def _record(self, layer: int, probs: Tensor) -> None:
+        self._per_layer[layer].append(probs.detach().float().mean(dim=1))
 
     def __enter__(self) -> AttentionCapture:
-        self._handles = [m.register_forward_hook(self._hook(i)) for i, m in enumerate(self.modules)]
+        self._recording = self.layout.recording(self.policy, self._record)
+        self._recording.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
-        for h in self._handles:
-            h.remove()
-        self._handles = []
+        recording, self._recording = self._recording, None
+        recording.__exit__(*exc)
 
     def result(self, batch_size: int) -> ActionAttention:
         counts = {len(p) for p in self._per_layer}
         if len(counts) != 1 or not self._per_layer[0]:
             raise RuntimeError(f"uneven or no expert calls per layer: {[len(p) for p in self._per_layer]}")
-        steps = [torch.stack([p[s] for p in self._per_layer]) for s in range(counts.pop())]
-        num_keys = steps[0].shape[-1]
+        # A layer that attends to fewer keys (SmolVLA's cross-attention layers read the prefix only) puts no
+        # weight on the rest, the suffix keys that follow the prefix: pad it with zeros to the longest call.
+        num_keys = max(p.shape[-1] for layer in self._per_layer for p in layer)
+        steps = [
+            torch.stack([nn.functional.pad(p[s], (0, num_keys - p[s].shape[-1])) for p in self._per_layer])
+            for s in range(counts.pop())
+        ]
         end = max(s.stop for s in self.keys.cameras.values())
         if end > num_keys:
             raise RuntimeError(f"the key layout needs {end} keys, the expert attended over {num_keys}")

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from lerobot.configs import parser
 
+from .. import registry
 from ..cli_help import doc_summary, print_help_if_asked
 from ..envs.inpainted_background import BACKGROUND_SOURCES
 from . import commands, provenance
@@ -32,7 +33,7 @@ from .plan import DEFAULT_POLICY_TYPE, EvalPlan, TrainRun, parse_setting
 
 STAGES = ("record", "train", "sensitivity", "attention", "eval", "report")
 SENSITIVITY_EPISODES = 20
-POLICY_TYPES = ("tag_pi0", "tag_pi05", "tag_smolvla")
+POLICY_TYPES = registry.names()
 logger = logging.getLogger(__name__)
 
 
@@ -357,7 +358,7 @@ def run_attention_stage(cfg: ExperimentConfig) -> None:
     folder that measured another checkpoint (the run was retrained) is measured again from scratch."""
     import shutil
 
-    from ..attention.capture import LAYOUTS
+    from ..attention.capture import has_layout
     from ..attention.cli import AttentionConfig, run_attention
 
     for run in cfg.runs:
@@ -365,7 +366,7 @@ def run_attention_stage(cfg: ExperimentConfig) -> None:
         if not commands.has_weights(ckpt):
             logger.warning("skipping the attention of %s: no final checkpoint at %s yet", run.name, ckpt)
             continue
-        if run.policy_type not in LAYOUTS:
+        if not has_layout(registry.get(run.policy_type).policy_cls):
             logger.warning(
                 "skipping the attention of %s: %s has no attention capture (docs/attention.md)",
                 run.name,

@@ -7,8 +7,9 @@ image embeddings (wrist and other unguided cameras shared by both branches, stat
 once per episode), runs the guided sampler, skips the uncond branch at w == 1, loads checkpoints
 strictly and adds the TAG section to the model card.
 
-A policy supplies the hooks in the "adapter" block below; the model module supplies the
-:class:`~lerobot_tag.guidance.sampler.GuidedSamplerMixin` hooks.
+A policy supplies the policy hooks of :class:`~.adapter.TAGPolicyAdapter` (at least ``tag_model_class``);
+its model module the hooks of :class:`~.adapter.TAGModelAdapter`. The mixin calls nothing else of the
+base policy but the members listed in :data:`~.adapter.POLICY_BASE_MEMBERS`.
 """
 
 from __future__ import annotations
@@ -17,60 +18,38 @@ import builtins
 from pathlib import Path
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
-from lerobot.utils.import_utils import require_package
 
 from ..counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, training_context
+from .adapter import TAGPolicyAdapter, check_model_adapter
+from .construction import building, check_built
 from .inputs import check_finite, image_keys
 from .loading import load_strict, read_weights, resolve_weights_file
 from .uncond import UncondImageSource
 
 
-class TAGPolicyMixin:
+class TAGPolicyMixin(TAGPolicyAdapter):
     """Target-Agnostic Guidance for a LeRobot flow-matching policy (see the module docstring)."""
 
-    # The extra of ``lerobot`` the base policy needs (``require_package("transformers", extra=...)``).
-    tag_lerobot_extra: str = "pi"
+    # --- construction ------------------------------------------------------------------------------
+    @classmethod
+    def tag_base_policy(cls) -> type[PreTrainedPolicy]:
+        """The LeRobot policy this TAG type extends (the first non-TAG policy class of its MRO)."""
+        return next(c for c in cls.__mro__ if issubclass(c, PreTrainedPolicy) and not issubclass(c, TAGPolicyMixin))
 
-    # --- the adapter: what each policy supplies -----------------------------------------------
-    def _tag_build_model(self, config) -> nn.Module:
-        """The model module (a :class:`GuidedSamplerMixin`) for ``config``."""
-        raise NotImplementedError
-
-    def _tag_preprocess_images(self, batch: dict[str, Tensor]) -> tuple[list[Tensor], list[Tensor]]:
-        """The base policy's own image preprocessing: images and masks in ``image_features`` order."""
-        return self._preprocess_images(batch)
-
-    # Whether the model reads the state as its own input (pi0: an expert token, SmolVLA: a prefix token);
-    # pi05 writes it into the prompt tokens instead.
-    tag_state_input: bool = True
-
-    def _tag_prefix_inputs(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """The per-sample inputs besides images, shared by both branches: tokens, masks and the state."""
-        inputs = {"tokens": batch[OBS_LANGUAGE_TOKENS], "masks": batch[OBS_LANGUAGE_ATTENTION_MASK]}
-        if self.tag_state_input:
-            inputs["state"] = self.prepare_state(batch)
-        return inputs
-
-    def _tag_finish_actions(self, actions: Tensor) -> Tensor:
-        """The base policy's post-processing of a sampled chunk (unpadding)."""
-        return actions[:, :, : self.config.output_features[ACTION].shape[0]]
-
-    def _tag_fix_state_dict(self, state_dict: dict[str, Tensor]) -> dict[str, Tensor]:
-        """A checkpoint's keys as this module names them (the base policy's own key fixes)."""
-        return state_dict
-
-    # --- construction and training ----------------------------------------------------------------
     def __init__(self, config, **kwargs):
-        # The base __init__ hard-wires its model class; this is the same sequence with the TAG module.
-        require_package("transformers", extra=self.tag_lerobot_extra)
-        PreTrainedPolicy.__init__(self, config)
-        config.validate_features()
-        self.config = config
+        base = self.tag_base_policy()
+        model_class = getattr(type(self), "tag_model_class", None)
+        if model_class is None:
+            raise TypeError(f"{type(self).__name__} names no tag_model_class (the TAG model module to build).")
+        # LeRobot's own constructor, building the TAG model module where it builds its own (see .construction).
+        with building(model_class, base):
+            super().__init__(config, **kwargs)
+        check_built(self, model_class, base)
+        check_model_adapter(self.model)
         dataset_meta = getattr(config, "_runtime_dataset_meta", None)  # set by LeRobot's make_policy
         if dataset_meta is not None:
             # This run's swap settings and dataset, for a swap step loaded from an earlier run's checkpoint.
@@ -86,14 +65,8 @@ class TAGPolicyMixin:
         self._uncond_source = UncondImageSource(config)
         # (mode, camera) -> (the uncond image, its embedding), for the static modes.
         self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}
-        self.init_rtc_processor()
-        self.model = self._tag_build_model(config)
-        if getattr(config, "gradient_checkpointing", False):
-            self.model.gradient_checkpointing_enable()
-        if config.device is not None:
-            self.model.to(config.device)
-        self.reset()
 
+    # --- training ------------------------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor], *args, **kwargs):
         """The base policy's training loss; refuses batches that skipped the counterfactual swap."""
         self._tag_check_inputs(batch)
@@ -128,12 +101,18 @@ class TAGPolicyMixin:
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        return self._tag_action_chunk(batch, super().predict_action_chunk, **kwargs)
+
+    def _tag_action_chunk(self, batch: dict[str, Tensor], plain, **kwargs) -> Tensor:
+        """A chunk of a preprocessed batch: ``plain(batch, **kwargs)`` (the base's own sampler) where guidance
+        changes nothing, else the guided sampler. A base whose ``select_action`` samples through another
+        method than ``predict_action_chunk`` (SmolVLA's ``_get_action_chunk``) routes that method here."""
         self._tag_check_inputs(batch)
         if not self.config.guides:
             # w == 1: v_u + 1 (v_c - v_u) = v_c, or no step in the guidance interval: the plain policy,
             # the uncond branch is not computed.
             self.model.last_guidance_residual_norms = None
-            return super().predict_action_chunk(batch, **kwargs)
+            return plain(batch, **kwargs)
         return self._guided_action_chunk(batch, **kwargs)
 
     def _guided_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:

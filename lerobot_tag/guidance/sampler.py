@@ -9,9 +9,11 @@ With a guidance interval only the steps inside it are guided; the others take th
 velocity from the cond half of the same prefix cache, so the uncond branch costs nothing there.
 
 The model module (``PI0Pytorch``, ``PI05Pytorch``, ``VLAFlowMatching`` subclasses) mixes in
-:class:`GuidedSamplerMixin` and provides the adapter: how images become embeddings, how the prefix
-KV cache is built from embeddings, one denoise step on that cache (which also owns the cache reuse
-rule: pi0/pi05 clone it per step, smolvla crops it back), and the cond half of a prefix.
+:class:`GuidedSamplerMixin` and provides the model hooks of :class:`~.adapter.TAGModelAdapter`: how
+images become embeddings, how the prefix KV cache is built from embeddings, one denoise step on that
+cache (which also owns the cache reuse rule: pi0/pi05 clone it per step, smolvla crops it back), and
+the cond half of a prefix. The loop calls nothing else of the model but the base members listed in
+:data:`~.adapter.MODEL_BASE_MEMBERS`.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from torch import Tensor
 
 from lerobot.policies.common.flow_matching import euler_integrate
 
+from .adapter import TAGModelAdapter
 from .rule import residual_norm, tag_velocity
 
 
@@ -46,31 +49,11 @@ def first_rows(x: Any, n: int) -> Any:
     raise TypeError(f"cannot take batch rows of a {type(x).__name__}")
 
 
-class GuidedSamplerMixin:
-    """``sample_actions_guided`` over an adapter; mixed into a LeRobot flow-matching model module."""
+class GuidedSamplerMixin(TAGModelAdapter):
+    """``sample_actions_guided`` over the model hooks of :class:`~.adapter.TAGModelAdapter`; mixed into a LeRobot
+    flow-matching model module (before it), whose ``sample_noise``, ``rtc_processor`` and ``_rtc_enabled`` it calls."""
 
     last_guidance_residual_norms: Tensor | None = None
-
-    # --- the adapter: what each policy supplies -----------------------------------------------
-    def embed_images(self, images: list[Tensor]) -> list[Tensor]:
-        """One embedding (B, tokens, width) per preprocessed camera image, as the prefix uses it."""
-        raise NotImplementedError
-
-    def tag_prefix_cache(self, img_embs: list[Tensor], img_masks: list[Tensor], inputs: dict[str, Tensor]) -> Any:
-        """Run the prefix (images, language, and whatever else ``inputs`` holds) once; return what
-        :meth:`tag_denoise` needs (pad masks, KV cache, ...)."""
-        raise NotImplementedError
-
-    def tag_denoise(self, prefix: Any, x_t: Tensor, timestep: Tensor) -> Tensor:
-        """One velocity evaluation on the prefix of :meth:`tag_prefix_cache`; leaves the cache reusable."""
-        raise NotImplementedError
-
-    def tag_cond_prefix(self, prefix: Any, bsize: int) -> Any:
-        """The cond half (first ``bsize`` rows) of a 2B prefix, for the steps outside the guidance interval."""
-        raise NotImplementedError
-
-    def tag_num_steps(self) -> int:
-        return self.config.denoising_steps
 
     # --- the loop -------------------------------------------------------------------------------
     @torch.no_grad()

@@ -14,26 +14,8 @@ import torch
 from safetensors.torch import save_file
 
 from lerobot.configs import FeatureType, PolicyFeature
-from lerobot.policies.pi0.configuration_pi0 import PI0Config
-from lerobot.policies.pi0.modeling_pi0 import PI0Policy
-from lerobot.policies.pi05.configuration_pi05 import PI05Config
-from lerobot.policies.pi05.modeling_pi05 import PI05Policy
-from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
-from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
 
-from lerobot_tag import naming
-from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
-from lerobot_tag.policies.tag_pi0.modeling_tag_pi0 import TAGPI0Policy
-from lerobot_tag.policies.tag_pi0.processor_tag_pi0 import make_tag_pi0_pre_post_processors
-from lerobot_tag.policies.tag_pi0.reference import two_pass_tag as pi0_two_pass
-from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
-from lerobot_tag.policies.tag_pi05.modeling_tag_pi05 import TAGPI05Policy
-from lerobot_tag.policies.tag_pi05.processor_tag_pi05 import make_tag_pi05_pre_post_processors
-from lerobot_tag.policies.tag_pi05.reference import two_pass_tag as pi05_two_pass
-from lerobot_tag.policies.tag_smolvla.configuration_tag_smolvla import TAGSmolVLAConfig
-from lerobot_tag.policies.tag_smolvla.modeling_tag_smolvla import TAGSmolVLAPolicy
-from lerobot_tag.policies.tag_smolvla.processor_tag_smolvla import make_tag_smolvla_pre_post_processors
-from lerobot_tag.policies.tag_smolvla.reference import two_pass_tag as smolvla_two_pass
+from lerobot_tag import naming, registry
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
 RES = 64
@@ -41,76 +23,43 @@ STATE_DIM = ACTION_DIM = 4
 CHUNK = 8
 
 
-def paligemma_vision_tower(policy):
-    return policy.model.paligemma_with_expert.paligemma.model.vision_tower
-
-
-def smolvlm_vision_tower(policy):
-    return policy.model.vlm_with_expert.get_vlm_model().vision_model
-
-
-def base_predict_action_chunk(policy, batch, noise, **kwargs):
-    """The LeRobot base policy's own chunk, called on the TAG policy (same weights and noise)."""
-    return KITS[policy.name].base_policy_cls.predict_action_chunk(policy, batch, noise=noise, **kwargs)
-
-
-def smolvla_plain_chunk(policy, batch, noise, **kwargs):
-    """SmolVLA's predict_action_chunk calls the (guided) ``_get_action_chunk`` override: go to LeRobot's."""
-    return SmolVLAPolicy._get_action_chunk(policy, SmolVLAPolicy._prepare_batch(policy, batch), noise, **kwargs)
-
-
 @dataclass(frozen=True)
 class Kit:
-    """What one TAG policy type brings to the shared tests."""
+    """What one TAG policy type brings to the shared tests, read from its registry entry."""
 
     type: str
     config_cls: type
     policy_cls: type
     base_config_cls: type
-    base_policy_cls: type  # LeRobot's policy: ``base_policy_cls.predict_action_chunk`` is the plain chunk
+    base_policy_cls: type  # LeRobot's policy
     make_processors: Callable
     two_pass: Callable  # (policy, cond_batch, uncond_batch, w, noise) -> (actions, norms)
     vision_tower: Callable  # policy -> the module that embeds one camera image
     convert_module: str
-    plain_chunk: Callable = base_predict_action_chunk  # (policy, batch, noise, **rtc) -> the plain chunk
+    plain_chunk: Callable  # (policy, batch, noise, **rtc) -> the base policy's own chunk
+
+    @classmethod
+    def of(cls, tag_type: registry.TAGType) -> Kit:
+        ref = tag_type.reference
+        return cls(
+            tag_type.name,
+            tag_type.config_cls,
+            tag_type.policy_cls,
+            tag_type.base_config_cls,
+            tag_type.base_policy_cls,
+            tag_type.make_processors,
+            ref.two_pass_tag,
+            ref.vision_tower,
+            tag_type.convert_module,
+            ref.plain_chunk,
+        )
 
 
-PI0 = Kit(
-    "tag_pi0",
-    TAGPI0Config,
-    TAGPI0Policy,
-    PI0Config,
-    PI0Policy,
-    make_tag_pi0_pre_post_processors,
-    pi0_two_pass,
-    paligemma_vision_tower,
-    "lerobot_tag.policies.tag_pi0.convert",
-)
-PI05 = Kit(
-    "tag_pi05",
-    TAGPI05Config,
-    TAGPI05Policy,
-    PI05Config,
-    PI05Policy,
-    make_tag_pi05_pre_post_processors,
-    pi05_two_pass,
-    paligemma_vision_tower,
-    "lerobot_tag.policies.tag_pi05.convert",
-)
-SMOLVLA = Kit(
-    "tag_smolvla",
-    TAGSmolVLAConfig,
-    TAGSmolVLAPolicy,
-    SmolVLAConfig,
-    SmolVLAPolicy,
-    make_tag_smolvla_pre_post_processors,
-    smolvla_two_pass,
-    smolvlm_vision_tower,
-    "lerobot_tag.policies.tag_smolvla.convert",
-    smolvla_plain_chunk,
-)
-KITS = {k.type: k for k in (PI0, PI05, SMOLVLA)}
+KITS = {name: Kit.of(registry.get(name)) for name in registry.BUILTIN}
+PI0, PI05, SMOLVLA = KITS["tag_pi0"], KITS["tag_pi05"], KITS["tag_smolvla"]
 PALIGEMMA_KITS = (PI0, PI05)
+# Every kit a test may name (the built-in types and the test's own fourth adapter, added by conftest.py).
+ALL_KITS: dict[str, Kit] = dict(KITS)
 
 
 def features(streams=(naming.Stream.ERASED, naming.Stream.BACKGROUND, naming.Stream.TARGET_MASK)):
@@ -176,7 +125,7 @@ def preprocess(policy, obs: dict) -> dict:
 
 
 def make_pre_post_processors_for(policy):
-    return KITS[policy.name].make_processors(policy.config)
+    return ALL_KITS[policy.name].make_processors(policy.config)
 
 
 def expected_uncond_front(batch: dict, mode: str) -> torch.Tensor:
@@ -204,7 +153,7 @@ class SiglipCalls:
     def __init__(self, policy):
         self.rows = 0
         self.calls = 0
-        tower = KITS[policy.name].vision_tower(policy)
+        tower = ALL_KITS[policy.name].vision_tower(policy)
         self._handle = tower.register_forward_hook(self._hook, with_kwargs=True)
 
     def _hook(self, module, args, kwargs, output):

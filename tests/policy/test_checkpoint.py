@@ -32,6 +32,7 @@ def assert_same_weights(a, b, skip=()):
             assert torch.equal(sa[k], sb[k]), k
 
 
+@pytest.mark.contract
 def test_save_and_load_round_trip_with_processors(kit, tmp_path):
     policy = make_policy(seed=3, kit=kit, guidance_scale=1.5, uncond_mode="black")
     pre, post = kit.make_processors(policy.config)

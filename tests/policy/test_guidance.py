@@ -23,6 +23,9 @@ from .helpers import (
 
 MODES = ["background", "black", "erase", "gray_mask", "black_mask"]
 
+# The TAG contract: these run on tests/policy/toy's fourth type too.
+pytestmark = pytest.mark.contract
+
 
 def test_w1_equals_the_plain_policy_exactly_and_skips_the_uncond_branch(kit):
     policy = make_policy(kit=kit, guidance_scale=1.0)

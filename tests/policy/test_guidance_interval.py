@@ -8,6 +8,9 @@ from lerobot_tag import naming
 
 from .helpers import FRONT, expected_uncond_front, make_config, make_policy, noise_for, preprocess, raw_observation
 
+# The TAG contract: these run on tests/policy/toy's fourth type too.
+pytestmark = pytest.mark.contract
+
 
 def test_the_interval_picks_steps_by_their_start_time_as_diffusers_start_stop_do():
     def steps(interval, n=10):

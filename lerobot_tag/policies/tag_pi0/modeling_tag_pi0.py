@@ -13,6 +13,7 @@ from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 
 from ...guidance import GuidedSamplerMixin, TAGPolicyMixin
 from ..common.paligemma import PaliGemmaPrefix, PaliGemmaPrefixAdapter, fix_openpi_state_dict, init_small_pi_model
+from ..common.paligemma_attention import PALIGEMMA_ATTENTION, PaliGemmaAttentionLayout
 from .configuration_tag_pi0 import TAGPI0Config
 
 
@@ -44,13 +45,13 @@ class TAGPI0Policy(TAGPolicyMixin, PI0Policy):
     """pi0 with Target-Agnostic Guidance (TAG). See :class:`TAGPI0Config` for the knobs."""
 
     config_class = TAGPI0Config
+    tag_model_class = TAGPI0Pytorch
     name = "tag_pi0"
-    tag_lerobot_extra = "pi"
     _tag_fix_state_dict = fix_openpi_state_dict
 
     def __init__(self, config: TAGPI0Config, **kwargs):
         # The annotation is a class, not a string: LeRobot's tests match it against the config type.
         super().__init__(config, **kwargs)
 
-    def _tag_build_model(self, config: TAGPI0Config) -> TAGPI0Pytorch:
-        return TAGPI0Pytorch(config, rtc_processor=self.rtc_processor)
+    def tag_attention_layout(self) -> PaliGemmaAttentionLayout:
+        return PALIGEMMA_ATTENTION

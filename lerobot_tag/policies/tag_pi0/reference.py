@@ -1,4 +1,4 @@
-"""The naive two-pass TAG for pi0, written only with LeRobot's own pi0 methods.
+"""The naive two-pass TAG for pi0 and pi0's plain chunk, written only with LeRobot's own pi0 methods.
 
 Two prefixes (two KV caches) and two expert calls per Euler step (see
 :mod:`lerobot_tag.guidance.reference`): the correctness reference of the batched sampler and the
@@ -10,29 +10,11 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
 from lerobot.policies.pi0.modeling_pi0 import PI0Policy, PI0Pytorch
-from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS
+from lerobot.utils.constants import ACTION
 
 from ...guidance.reference import two_pass_euler
-
-
-def paligemma_prefix(policy, policy_cls: type, model_cls: type, batch: dict) -> tuple[Tensor, object]:
-    """``(pad_masks, kv_cache)`` of ``batch``'s prefix, with the base's own ``_preprocess_images`` and
-    ``embed_prefix`` (pi0's and pi05's are the same code; each reference passes its own classes)."""
-    model = policy.model
-    images, img_masks = policy_cls._preprocess_images(policy, batch)
-    embs, pad, att = model_cls.embed_prefix(
-        model, images, img_masks, batch[OBS_LANGUAGE_TOKENS], batch[OBS_LANGUAGE_ATTENTION_MASK]
-    )
-    _, kv = model.paligemma_with_expert.forward(
-        attention_mask=prepare_attention_masks_4d(make_att_2d_masks(pad, att)),
-        position_ids=torch.cumsum(pad, dim=1) - 1,
-        past_key_values=None,
-        inputs_embeds=[embs, None],
-        use_cache=True,
-    )
-    return pad, kv
+from ..common.paligemma_reference import paligemma_prefix, vision_tower  # noqa: F401  (vision_tower: re-exported for the tests)
 
 
 @torch.no_grad()
@@ -50,3 +32,8 @@ def two_pass_tag(
         denoise, cond, uncond, noise, policy.config.num_inference_steps, guidance_scale, policy.config.guidance_interval
     )
     return x[:, :, : policy.config.output_features[ACTION].shape[0]], norms
+
+
+def plain_chunk(policy, batch: dict, noise: Tensor, **kwargs) -> Tensor:
+    """LeRobot's own pi0 chunk, called on the TAG policy (same weights and noise): what w = 1 must equal."""
+    return PI0Policy.predict_action_chunk(policy, batch, noise=noise, **kwargs)

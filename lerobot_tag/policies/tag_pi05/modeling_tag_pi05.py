@@ -13,6 +13,7 @@ from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 
 from ...guidance import GuidedSamplerMixin, TAGPolicyMixin
 from ..common.paligemma import PaliGemmaPrefix, PaliGemmaPrefixAdapter, fix_openpi_state_dict, init_small_pi_model
+from ..common.paligemma_attention import PALIGEMMA_ATTENTION, PaliGemmaAttentionLayout
 from .configuration_tag_pi05 import TAGPI05Config
 
 
@@ -43,8 +44,8 @@ class TAGPI05Policy(TAGPolicyMixin, PI05Policy):
     """pi0.5 with Target-Agnostic Guidance (TAG). See :class:`TAGPI05Config` for the knobs."""
 
     config_class = TAGPI05Config
+    tag_model_class = TAGPI05Pytorch
     name = "tag_pi05"
-    tag_lerobot_extra = "pi"
     _tag_fix_state_dict = fix_openpi_state_dict
     tag_state_input = False  # pi05's processor wrote the state into the prompt tokens
 
@@ -52,5 +53,5 @@ class TAGPI05Policy(TAGPolicyMixin, PI05Policy):
         # The annotation is a class, not a string: LeRobot's tests match it against the config type.
         super().__init__(config, **kwargs)
 
-    def _tag_build_model(self, config: TAGPI05Config) -> TAGPI05Pytorch:
-        return TAGPI05Pytorch(config, rtc_processor=self.rtc_processor)
+    def tag_attention_layout(self) -> PaliGemmaAttentionLayout:
+        return PALIGEMMA_ATTENTION

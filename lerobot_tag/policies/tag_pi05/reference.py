@@ -1,4 +1,4 @@
-"""The naive two-pass TAG for pi05, written only with LeRobot's own pi05 methods.
+"""The naive two-pass TAG for pi05 and pi05's plain chunk, written only with LeRobot's own pi05 methods.
 
 Two prefixes (two KV caches) and two expert calls per Euler step (see
 :mod:`lerobot_tag.guidance.reference`): the correctness reference of the batched sampler and the
@@ -14,7 +14,7 @@ from lerobot.policies.pi05.modeling_pi05 import PI05Policy, PI05Pytorch
 from lerobot.utils.constants import ACTION
 
 from ...guidance.reference import two_pass_euler
-from ..tag_pi0.reference import paligemma_prefix
+from ..common.paligemma_reference import paligemma_prefix, vision_tower  # noqa: F401  (vision_tower: re-exported for the tests)
 
 
 @torch.no_grad()
@@ -31,3 +31,8 @@ def two_pass_tag(
         denoise, cond, uncond, noise, policy.config.num_inference_steps, guidance_scale, policy.config.guidance_interval
     )
     return x[:, :, : policy.config.output_features[ACTION].shape[0]], norms
+
+
+def plain_chunk(policy, batch: dict, noise: Tensor, **kwargs) -> Tensor:
+    """LeRobot's own pi05 chunk, called on the TAG policy (same weights and noise): what w = 1 must equal."""
+    return PI05Policy.predict_action_chunk(policy, batch, noise=noise, **kwargs)

@@ -12,6 +12,7 @@ SmolVLA's ``select_action`` calls ``_get_action_chunk`` directly, so guidance is
 """
 
 import math
+from functools import partial
 
 import torch
 from torch import Tensor
@@ -22,6 +23,7 @@ from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy, VLAFlowMatc
 
 from ...guidance import GuidedSamplerMixin, TAGPolicyMixin
 from ...guidance.sampler import first_rows
+from .attention import SMOLVLA_ATTENTION, SmolVLAAttentionLayout
 from .configuration_tag_smolvla import TAGSmolVLAConfig
 from .smolvlm_config import local_smolvlm
 
@@ -141,15 +143,15 @@ class TAGSmolVLAPolicy(TAGPolicyMixin, SmolVLAPolicy):
 
     config_class = TAGSmolVLAConfig
     name = "tag_smolvla"
-    tag_lerobot_extra = "smolvla"
+    tag_model_class = TAGVLAFlowMatching
 
     # --- the TAG adapter ----------------------------------------------------------------------
     def __init__(self, config: TAGSmolVLAConfig, **kwargs):
         # The annotation is a class, not a string: LeRobot's tests match it against the config type.
         super().__init__(config, **kwargs)
 
-    def _tag_build_model(self, config: TAGSmolVLAConfig) -> TAGVLAFlowMatching:
-        return TAGVLAFlowMatching(config, rtc_processor=self.rtc_processor)
+    def tag_attention_layout(self) -> SmolVLAAttentionLayout:
+        return SMOLVLA_ATTENTION
 
     def _tag_preprocess_images(self, batch: dict[str, Tensor]) -> tuple[list[Tensor], list[Tensor]]:
         return self.prepare_images(batch)
@@ -168,9 +170,4 @@ class TAGSmolVLAPolicy(TAGPolicyMixin, SmolVLAPolicy):
         return SmolVLAPolicy.predict_action_chunk(self, batch, noise, **kwargs)
 
     def _get_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None, **kwargs) -> Tensor:
-        self._tag_check_inputs(batch)
-        if not self.config.guides:
-            # w == 1 or no step in the guidance interval: the plain policy, the uncond branch is not computed.
-            self.model.last_guidance_residual_norms = None
-            return SmolVLAPolicy._get_action_chunk(self, batch, noise, **kwargs)
-        return self._guided_action_chunk(batch, noise=noise, **kwargs)
+        return self._tag_action_chunk(batch, partial(SmolVLAPolicy._get_action_chunk, self), noise=noise, **kwargs)

@@ -1,4 +1,4 @@
-"""The naive two-pass TAG for SmolVLA, written only with LeRobot's own SmolVLA methods.
+"""The naive two-pass TAG for SmolVLA and SmolVLA's plain chunk, written only with LeRobot's own SmolVLA methods.
 
 Two prefixes (two KV caches: ``denoise_step`` crops a cache in place, so each branch needs its own)
 and two expert calls per Euler step (see :mod:`lerobot_tag.guidance.reference`): the correctness
@@ -58,3 +58,14 @@ def two_pass_tag(
     if policy.config.adapt_to_pi_aloha:
         actions = SmolVLAPolicy._pi_aloha_encode_actions(policy, actions)
     return actions, norms
+
+
+def plain_chunk(policy, batch: dict, noise: Tensor, **kwargs) -> Tensor:
+    """LeRobot's own SmolVLA chunk (its ``predict_action_chunk`` calls the TAG ``_get_action_chunk``, so go to
+    LeRobot's), on the TAG policy with the same weights and noise: what w = 1 must equal."""
+    return SmolVLAPolicy._get_action_chunk(policy, SmolVLAPolicy._prepare_batch(policy, batch), noise, **kwargs)
+
+
+def vision_tower(policy):
+    """The module that embeds one camera image (the tests count its calls)."""
+    return policy.model.vlm_with_expert.get_vlm_model().vision_model
