@@ -34,7 +34,7 @@ def check(text: str, config_class: type) -> dict[str, list[str]]:
 def test_record_help(flag, monkeypatch, capsys):
     text = help_text(record.main, "lerobot-tag-record", monkeypatch, capsys, flag)
     listed = check(text, record.RecordConfig)
-    assert len(listed) == 32  # 13 recorder options, 17 of --env (tag_clutter's), --config_path, --help
+    assert len(listed) == 33  # 14 recorder options, 17 of --env (tag_clutter's), --config_path, --help
     assert listed["--num_episodes"][0].endswith("(default: 50)")
     assert listed["--env.image_size"][0].endswith("(default: 96)")
     assert "successful expert episodes" in description("--num_episodes", listed["--num_episodes"][0])

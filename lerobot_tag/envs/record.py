@@ -10,20 +10,27 @@ features. Episode ``i`` uses seed
 ``seed + i``, so ``--resume=true`` continues an interrupted run with the same episodes it would
 have recorded. The recorded action is the expert's clean action; the executed one carries DART
 noise. Failed expert episodes are dropped (and their seeds skipped) unless ``--keep_failures``.
+
+The command shows one progress bar; what LeRobot, PyAV / ffmpeg and Python print while it records goes
+to ``--log_path`` (default ``<root>.record.log``), whose path it prints first.
 """
 
 import logging
 import os
 import shutil
 import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 from tqdm import tqdm
 
 from lerobot.configs import parser
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
-from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME, OBS_IMAGES, OBS_STATE
 
 from .. import naming
 from ..cli_help import doc_summary, print_help_if_asked
@@ -61,6 +68,9 @@ class RecordConfig:
     overwrite: bool = False  # delete the dataset at --root first (without it, an existing --root is refused)
     push_to_hub: bool = False  # push the finished dataset to the hub under --repo_id
     private: bool = False  # with --push_to_hub: a private hub repository
+    # The command's log: what LeRobot, PyAV / ffmpeg and Python print while it records (appended, one header line
+    # per run); the terminal shows only the progress bar. None: <root>.record.log, beside the dataset's folder.
+    log_path: str | None = None
 
     def __post_init__(self):
         if self.num_episodes < 1:
@@ -124,8 +134,16 @@ def _open_dataset(cfg: RecordConfig, features: dict) -> LeRobotDataset:
     )
 
 
-def record(cfg: RecordConfig) -> LeRobotDataset:
-    """Record ``cfg.num_episodes`` successful expert episodes (fewer only if attempts run out)."""
+def record(cfg: RecordConfig, progress: TextIO | None = None) -> LeRobotDataset:
+    """Record ``cfg.num_episodes`` successful expert episodes (fewer only if attempts run out), then push them
+    with ``--push_to_hub``. ``progress``: the stream of the episodes' progress bar (None: stderr)."""
+    ds = _record(cfg, progress)
+    if cfg.push_to_hub:
+        ds.push_to_hub(private=cfg.private)
+    return ds
+
+
+def _record(cfg: RecordConfig, progress: TextIO | None) -> LeRobotDataset:
     import gymnasium as gym
 
     from .expert import run_expert_episode
@@ -141,7 +159,9 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
     max_attempts = int(cfg.num_episodes * cfg.max_attempts_factor) + 1
     failures = 0
     try:
-        with tqdm(total=cfg.num_episodes, initial=done, desc=f"recording {cfg.env.task}", unit="ep") as bar:
+        with tqdm(
+            total=cfg.num_episodes, initial=done, desc=f"recording {cfg.env.task}", unit="ep", file=progress
+        ) as bar:
             while done < cfg.num_episodes and attempt < max_attempts:
                 seed = cfg.seed + attempt
                 attempt += 1
@@ -182,8 +202,6 @@ def record(cfg: RecordConfig) -> LeRobotDataset:
             failures,
             max_attempts,
         )
-    if cfg.push_to_hub:
-        ds.push_to_hub(private=cfg.private)
     return ds
 
 
@@ -199,10 +217,72 @@ def _next_seed_offset(ds: LeRobotDataset) -> int:
     return int(path.read_text()) if path.exists() else ds.meta.total_episodes
 
 
+def log_path(cfg: RecordConfig) -> Path:
+    """``--log_path``, or ``<root>.record.log`` beside the dataset's folder (LeRobot's default root without
+    ``--root``)."""
+    if cfg.log_path:
+        return Path(cfg.log_path)
+    root = Path(cfg.root) if cfg.root else HF_LEROBOT_HOME / cfg.repo_id
+    root = root if root.name else root.resolve()  # --root=. names no folder
+    return root.with_name(f"{root.name}.record.log")
+
+
+@contextmanager
+def quiet_output(log: Path) -> Iterator[TextIO]:
+    """While recording, append everything written to stdout and stderr to ``log``, by Python (logging, warnings)
+    and by C libraries alike (ffmpeg prints through libav's own callback, which LeRobot restores after each
+    video), and yield the terminal's stderr for the one progress bar.
+
+    Two sources of per-episode noise are turned off at the source for the run, and restored afterwards:
+    ``datasets``' Map progress bar (LeRobot's ``embed_images`` maps every saved episode) and libav's info
+    messages (the mp4 muxer's "moving the moov atom" line for each camera's video as episodes are appended);
+    libav's warnings and errors still reach the log."""
+    import av
+    from datasets.utils import are_progress_bars_disabled, disable_progress_bars, enable_progress_bars
+
+    log.parent.mkdir(parents=True, exist_ok=True)
+    bars_were_disabled = are_progress_bars_disabled()
+    disable_progress_bars()
+    av.logging.set_libav_level(av.logging.WARNING)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = {fd: os.dup(fd) for fd in (1, 2)}
+    terminal = os.fdopen(os.dup(saved[2]), "w", buffering=1)
+    try:
+        with open(log, "a", buffering=1) as out:
+            out.write(f"== {time.strftime('%Y-%m-%d %H:%M:%S')} lerobot-tag-record {' '.join(sys.argv[1:])}\n")
+            out.flush()
+            for fd in saved:
+                os.dup2(out.fileno(), fd)
+            try:
+                yield terminal
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                for fd, copy in saved.items():
+                    os.dup2(copy, fd)
+    finally:
+        for copy in saved.values():
+            os.close(copy)
+        terminal.close()
+        av.logging.set_libav_level(av.logging.INFO)  # libav's own default
+        if not bars_were_disabled:
+            enable_progress_bars()
+
+
 # No ``from __future__ import annotations`` here: parser.wrap reads the real annotation.
 @parser.wrap()
 def record_cli(cfg: RecordConfig) -> None:
-    ds = record(cfg)
+    log = log_path(cfg)
+    print(f"lerobot-tag-record: messages (LeRobot, PyAV / ffmpeg, Python) go to {log}", file=sys.stderr, flush=True)
+    try:
+        with quiet_output(log) as terminal:
+            ds = _record(cfg, progress=terminal)
+    except BaseException:
+        print(f"lerobot-tag-record failed; the messages before the error are in {log}", file=sys.stderr)
+        raise
+    if cfg.push_to_hub:
+        ds.push_to_hub(private=cfg.private)
     print(summary(cfg, ds))
 
 
@@ -211,9 +291,12 @@ def summary(cfg: RecordConfig, ds: LeRobotDataset) -> str:
     on the hub unless it is given its root)."""
     streams = sorted(k for k in cfg.env.pixel_keys if naming.parse_stream_key(k) is not None)
     where = "the frame store" if cfg.stream_storage == "sidecar" else f"{cfg.stream_storage} features"
+    episodes = f"{ds.meta.total_episodes} episodes"
+    if ds.meta.total_episodes < cfg.num_episodes:
+        episodes += f" of the {cfg.num_episodes} asked for (the expert failed too often; see --max_attempts_factor)"
     return (
-        f"dataset {cfg.repo_id} at {ds.root}: {ds.meta.total_episodes} episodes, {ds.meta.total_frames} "
-        f"frames; counterfactual streams ({where}): {', '.join(streams) or 'none'}\n"
+        f"dataset {cfg.repo_id} at {ds.root}: {episodes}, {ds.meta.total_frames} frames; counterfactual streams "
+        f"({where}): {', '.join(streams) or 'none'}\n"
         f"train on it with: lerobot-train --dataset.repo_id={cfg.repo_id} --dataset.root={ds.root} ..."
     )
 
@@ -224,7 +307,7 @@ def main() -> None:
     ):
         return
     os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints a banner per video at its default level
-    logging.basicConfig(level=logging.INFO)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     record_cli()
 
 

@@ -147,3 +147,81 @@ def test_the_recorder_says_where_it_wrote_and_how_to_train_on_it(tmp_path):
     text = summary(cfg, record(cfg))
     assert f"--dataset.repo_id=local/tag_test --dataset.root={tmp_path / 'ds'}" in text
     assert "front_erased" in text and "frame store" in text
+
+
+def _write_faststart_mp4(path):
+    """A tiny mp4 muxed as LeRobot muxes its videos (``movflags=faststart``), after LeRobot's
+    ``av.logging.restore_default_callback()``: ffmpeg prints "moving the moov atom" itself, at info level."""
+    import av
+
+    av.logging.restore_default_callback()
+    with av.open(str(path), "w", options={"movflags": "faststart"}) as container:
+        stream = container.add_stream("mpeg4", rate=25)
+        stream.width = stream.height = 32
+        stream.pix_fmt = "yuv420p"
+        frame = av.VideoFrame.from_ndarray(np.zeros((32, 32, 3), np.uint8), format="rgb24")
+        for packet in [*stream.encode(frame), *stream.encode()]:
+            container.mux(packet)
+
+
+def test_quiet_output_sends_all_but_the_bar_to_the_log_and_restores_the_noise_sources(tmp_path, capfd):
+    import os
+
+    import av
+    from datasets.utils import are_progress_bars_disabled
+
+    from lerobot_tag.envs.record import quiet_output
+
+    log = tmp_path / "logs" / "ds.record.log"
+    assert not are_progress_bars_disabled()
+    try:
+        with quiet_output(log) as terminal:
+            assert are_progress_bars_disabled()  # datasets' Map bar of every saved episode
+            os.write(1, b"C-level stdout\n")
+            os.write(2, b"C-level stderr\n")
+            _write_faststart_mp4(tmp_path / "a.mp4")
+            terminal.write("the bar\n")
+        out, err = capfd.readouterr()
+        assert (out, err) == ("", "the bar\n")
+        text = log.read_text()
+        assert text.startswith("== ") and "C-level stdout\nC-level stderr\n" in text
+        assert "moov" not in text  # libav's info messages are off for the run, its warnings would be logged
+        assert not are_progress_bars_disabled()
+        _write_faststart_mp4(tmp_path / "b.mp4")  # after the run: libav's level is back to its default, info
+        assert "moving the moov atom" in capfd.readouterr().err
+    finally:
+        av.logging.set_level(None)  # PyAV's own default: no libav logging at all
+
+
+def test_the_recorder_cli_shows_one_progress_bar_and_logs_the_rest(tmp_path):
+    """The real command on three tiny episodes: LeRobot's per-episode datasets Map bar and ffmpeg's two "moov atom"
+    lines (one per camera video, from the second episode on) do not reach the terminal."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = tmp_path / "data" / "reach"
+    cmd = [
+        str(Path(sys.executable).parent / "lerobot-tag-record"),
+        "--env.task=reach",
+        "--env.num_distractors=1",
+        "--env.image_size=32",
+        "--num_episodes=3",
+        f"--root={root}",
+        "--repo_id=local/t",
+    ]
+    env = {**os.environ, "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    log = tmp_path / "data" / "reach.record.log"
+    lines = [line.strip() for line in proc.stderr.replace("\r", "\n").splitlines() if line.strip()]
+    assert lines[0] == f"lerobot-tag-record: messages (LeRobot, PyAV / ffmpeg, Python) go to {log}"
+    assert lines[1:] and all(line.startswith("recording reach: ") for line in lines[1:]), lines
+    assert lines[-1].startswith("recording reach: 100%") and "3/3" in lines[-1]
+    out = proc.stdout.splitlines()
+    assert len(out) == 2 and out[0].startswith(f"dataset local/t at {root}: 3 episodes,"), out
+    assert out[1].startswith("train on it with: lerobot-train")
+    assert "moov" not in proc.stdout + proc.stderr + log.read_text()
+    assert log.read_text().startswith("== ") and f"--root={root}" in log.read_text()
+    assert LeRobotDataset("local/t", root=root).num_episodes == 3
