@@ -11,6 +11,7 @@ explicit value, even the base policy's default, is always kept (:func:`fill_size
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -96,8 +97,15 @@ class TAGConfigMixin:
     tag_steps_field: ClassVar[str] = "num_inference_steps"
 
     def __post_init__(self):
-        super().__post_init__()
-        self.validate_tag_fields()
+        try:
+            super().__post_init__()
+            self.validate_tag_fields()
+        except ValueError as e:
+            # LeRobot's CLI parser (draccus) replaces this with "Couldn't instantiate class ... using the given
+            # arguments", and a checkpoint's config.json with a ParsingError whose reason is only in the chained
+            # cause: say the reason where the user sees it.
+            logging.getLogger(__name__).error("invalid %s: %s", type(self).__name__, e)
+            raise
 
     def validate_tag_fields(self) -> None:
         """Clear errors for bad TAG settings (also called for a setting changed on a live policy)."""

@@ -22,12 +22,13 @@ from torch import Tensor
 
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import OBS_STATE
 
 from ..counterfactual import COUNTERFACTUAL_SWAP_STEP, SWAPPED_KEY, training_context
 from .adapter import TAGPolicyAdapter, check_model_adapter
 from .construction import building, check_built
-from .inputs import check_finite, image_keys
-from .loading import load_strict, read_weights, resolve_weights_file
+from .inputs import check_camera_layout, check_finite, image_keys, warn_if_resized
+from .loading import check_checkpoint_dir, load_strict, read_weights, resolve_weights_file
 from .uncond import UncondImageSource
 
 
@@ -65,6 +66,7 @@ class TAGPolicyMixin(TAGPolicyAdapter):
         self._uncond_source = UncondImageSource(config)
         # (mode, camera) -> (the uncond image, its embedding), for the static modes.
         self._static_uncond_cache: dict[tuple[str, str], tuple[Tensor, Tensor]] = {}
+        self._resize_warned: set[str] = set()  # cameras already warned about (another size than trained on)
 
     # --- training ------------------------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor], *args, **kwargs):
@@ -96,8 +98,12 @@ class TAGPolicyMixin(TAGPolicyAdapter):
         return self.model.last_guidance_residual_norms
 
     def _tag_check_inputs(self, batch: dict[str, Tensor]) -> None:
-        """Cameras and counterfactual streams must be finite (see :mod:`.inputs`)."""
-        check_finite(batch, image_keys(batch, self.config.image_features))
+        """Cameras (channels first), counterfactual streams and the state must be finite (see :mod:`.inputs`);
+        a camera of another size than the policy was trained on is warned about once."""
+        cameras = self.config.image_features
+        check_camera_layout(batch, cameras)
+        check_finite(batch, [*image_keys(batch, cameras), OBS_STATE])
+        warn_if_resized(batch, cameras, self._resize_warned)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -107,6 +113,8 @@ class TAGPolicyMixin(TAGPolicyAdapter):
         """A chunk of a preprocessed batch: ``plain(batch, **kwargs)`` (the base's own sampler) where guidance
         changes nothing, else the guided sampler. A base whose ``select_action`` samples through another
         method than ``predict_action_chunk`` (SmolVLA's ``_get_action_chunk``) routes that method here."""
+        # Settings changed on a live policy (a sweep, the attention tool, an RTC loop) get the constructor's checks.
+        self.config.validate_tag_fields()
         self._tag_check_inputs(batch)
         if not self.config.guides:
             # w == 1: v_u + 1 (v_c - v_u) = v_c, or no step in the guidance interval: the plain policy,
@@ -190,6 +198,7 @@ class TAGPolicyMixin(TAGPolicyAdapter):
             "revision": revision,
         }
         config_class = cls.config_class
+        check_checkpoint_dir(pretrained_name_or_path)
         if config is None:
             config = PreTrainedConfig.from_pretrained(pretrained_name_or_path, **hub_kwargs)
         if not isinstance(config, config_class):

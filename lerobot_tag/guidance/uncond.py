@@ -49,10 +49,11 @@ class UncondImageSource:
     def _stream(self, batch: dict[str, Tensor], camera: str, stream: naming.Stream) -> Tensor:
         key = naming.stream_key(camera, stream)
         if key not in batch:
+            flag = {naming.Stream.ERASED: "erased", naming.Stream.TARGET_MASK: "target_mask"}[stream]
             raise ValueError(
-                f"uncond_mode={self.mode.value!r} needs the observation key {key!r}, which is missing. "
-                f"The built-in tag_clutter envs provide it when asked (see docs/envs.md); datasets get it from "
-                f"lerobot-tag-record or lerobot-tag-synthesize. Or use --policy.uncond_mode=black."
+                f"uncond_mode={self.mode.value!r} needs the observation key {key!r}, which is missing. The "
+                f"built-in envs (tag_clutter, tag_libero) render it with --env.{flag}=true; datasets get it from "
+                f"lerobot-tag-record or lerobot-tag-synthesize. Or use --policy.uncond_mode=black, which needs nothing."
             )
         value, image = batch[key], batch[camera]
         # A mask may be one channel (it is read through amax over channels); an image must match the camera's.
@@ -77,7 +78,7 @@ class UncondImageSource:
             return self._background_file(camera, files[camera], batch[camera])
         raise ValueError(
             f"uncond_mode='background' needs a background image for camera {camera!r}. Provide the observation "
-            f"key {key!r} (the built-in tag_clutter envs render it), or a file per camera with "
+            f"key {key!r} (the built-in envs render it with --env.background=true), or a file per camera with "
             f'--policy.background_images=\'{{"{naming.camera_name(camera)}": "/path/to/background.png"}}\', '
             f"or use --policy.uncond_mode=black, which needs nothing."
         )

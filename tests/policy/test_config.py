@@ -7,10 +7,8 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi0.configuration_pi0 import PI0Config
 
 from lerobot_tag.policies.tag_pi0.configuration_tag_pi0 import TAGPI0Config
-from lerobot_tag.policies.tag_pi05.configuration_tag_pi05 import TAGPI05Config
-from lerobot_tag.policies.tag_smolvla.configuration_tag_smolvla import TAGSmolVLAConfig
 
-from .helpers import FRONT, PALIGEMMA_KITS, PI0, PI05, WRIST, make_config
+from .helpers import FRONT, KITS, PALIGEMMA_KITS, PI0, PI05, WRIST, make_config
 
 
 @pytest.mark.parametrize(
@@ -77,9 +75,7 @@ def test_a_small_size_keeps_an_explicit_base_default_from_the_cli_and_on_reload(
     assert kit.config_cls(device="cpu").tokenizer_max_length == kit.base_config_cls.tokenizer_max_length
 
 
-@pytest.mark.parametrize(
-    "config_cls", [TAGPI0Config, TAGPI05Config, TAGSmolVLAConfig], ids=["tag_pi0", "tag_pi05", "tag_smolvla"]
-)
+@pytest.mark.parametrize("config_cls", [k.config_cls for k in KITS.values()], ids=list(KITS))
 def test_cli_fields_parse_with_draccus(config_cls):
     cfg = draccus.parse(
         config_cls,

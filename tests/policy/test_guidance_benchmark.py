@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from lerobot_tag import registry
+
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "guidance_overhead.py"
 
 
@@ -30,7 +32,7 @@ def test_the_benchmark_reports_every_case_for_every_policy_type():
     result = subprocess.run(args, capture_output=True, text=True, timeout=600, env=env)
     assert result.returncode == 0, result.stderr[-3000:]
     rows = [json.loads(line) for line in result.stdout.splitlines() if line.startswith("{")]
-    assert [r["policy_type"] for r in rows] == ["tag_pi0", "tag_pi05", "tag_smolvla"]
+    assert [r["policy_type"] for r in rows] == list(registry.BUILTIN)
     for r in rows:
         assert r["chunk_size"] == 4 and r["machine"]["torch_threads"] >= 1 and "load_avg_1min" in r["machine"]
         assert set(r["results"]) == {

@@ -152,6 +152,8 @@ def init_sized_paligemma_with_expert(
         image_token_index=vocab_size,
     )
     vlm_config.text_config.dtype = "float32"
+    # Built untied (PaliGemma's own tie is not applied by this construction): say so (see fix_openpi_state_dict).
+    vlm_config.text_config.tie_word_embeddings = False
     vlm_config.text_config.use_adarms = False
     vlm_config.text_config.adarms_cond_dim = None
     vlm_config.vision_config.projector_hidden_act = "gelu_fast"
@@ -228,16 +230,30 @@ class _DropPatchEmbeddingNotes(logging.Filter):
         return not record.getMessage().startswith("Vision embedding key might need handling")
 
 
+EMBED_TOKENS = "model.paligemma_with_expert.paligemma.model.language_model.embed_tokens.weight"
+
+
 def fix_openpi_state_dict(policy, state_dict: dict[str, Tensor]) -> dict[str, Tensor]:
     """A pi0 / pi05 checkpoint's keys as the module names them: the base policy's own key fixer (openpi
-    names) and the ``model.`` prefix. Used as the policies' ``_tag_fix_state_dict``."""
+    names) and the ``model.`` prefix. Used as the policies' ``_tag_fix_state_dict``.
+
+    LeRobot's fixer also writes a copy of PaliGemma's ``lm_head`` as the token embeddings: openpi stores the
+    two tied, as PaliGemma trains them. A checkpoint's own embeddings always win over that copy (the fixer's
+    result depends on key order). The small sizes build them untied (the head is never used, so it stays
+    at its random initialisation): there a checkpoint without embeddings is missing them, not tied."""
+    given = {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}
     root, quiet = logging.getLogger(), _DropPatchEmbeddingNotes()
     root.addFilter(quiet)
     try:
         state_dict = policy._fix_pytorch_state_dict_keys(state_dict, policy.config)
     finally:
         root.removeFilter(quiet)
-    return {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}
+    fixed = {k if k.startswith("model.") else f"model.{k}": v for k, v in state_dict.items()}
+    if EMBED_TOKENS in given:
+        fixed[EMBED_TOKENS] = given[EMBED_TOKENS]
+    elif policy.config.size is not None:
+        fixed.pop(EMBED_TOKENS, None)
+    return fixed
 
 
 @dataclass
