@@ -193,7 +193,8 @@ def attention_cli(cfg: AttentionConfig) -> None:
     out = run_attention(cfg)
     done = sum(len(list((out / s).glob("seed*.json"))) for s in cfg.settings)
     print(
-        f"attention of {cfg.policy_path}: {done} scenes in {out}\nreport: python -m lerobot_tag.attention.report {out}"
+        f"attention of {cfg.policy_path}: {done} scenes in {out}\n"
+        f"report: python -m lerobot_tag.attention.report {out}  (writes {out / 'report' / 'attention.md'})"
     )
 
 

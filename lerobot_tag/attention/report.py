@@ -1,6 +1,11 @@
-"""``docs/attention.md`` and its figures, generated from ``lerobot-tag-attention`` run folders alone.
+"""An attention page (``attention.md``) and its figures, generated from ``lerobot-tag-attention`` run folders alone.
 
-    python -m lerobot_tag.attention.report [run_dir ...] [--output docs/attention.md] [--images docs/images]
+    python -m lerobot_tag.attention.report run_dir [run_dir ...]          # <first run_dir>/report/attention.md
+    python -m lerobot_tag.attention.report run_dir [run_dir ...] --docs   # the project's docs/attention.md
+
+By default the page goes to ``report/attention.md`` inside the first run folder, its figures to ``report/images/``;
+``--docs`` writes the project's page instead, ``docs/attention.md`` and ``docs/images/`` (from the repository's
+root), and ``--output`` / ``--images`` name any other place.
 
 Each scene's target share is joined, by episode seed, with that episode's outcome in the experiment's
 committed cell JSONs (``<results>/<run>/<setting>/w1.json`` for the plain chunk, ``w<scale>_<mode>.json``
@@ -27,6 +32,8 @@ from .stats import bootstrap_mean, compare_groups, paired_difference
 
 DEFAULT_RUN = "experiments/tag_clutter_10k/attention/prob0.1_seed1"
 DEFAULT_RESULTS = "experiments/tag_clutter_10k/results"
+REPORT_DIR = "report"  # the page's default folder, inside the first run folder
+DOCS_PAGE, DOCS_IMAGES = Path("docs/attention.md"), Path("docs/images")  # with --docs: the project's page
 BRANCH_LABELS = {"plain": "w = 1 (plain)", "cond": "guided, cond (real image)", "uncond": "guided, uncond image"}
 
 
@@ -409,7 +416,7 @@ def render(runs: list[Run], images: dict[str, str], command: str) -> str:
         "# per-scene JSON (+ images .npz, a figure for the first scene of each setting), resumable, one tqdm bar",
         "lerobot-tag-attention --policy_path=checkpoints/tag_pi0_tiny_reach --settings='[d6,near]' --num_scenes=100 \\",
         "  --torch_threads=1 --output_dir=experiments/tag_clutter_10k/attention/prob0.1_seed1",
-        "# this page and docs/images/attention_{scenes,profiles}.png",
+        "# this page and its figures (--docs: docs/attention.md, docs/images/; else report/ in the first folder)",
         f"{command}",
         "# or both steps for every run of the experiment that has a checkpoint (its config's attention_dir)",
         "lerobot-tag-experiment --config_path=experiments/tag_clutter_10k/config.yaml --stages='[attention,report]'",
@@ -466,23 +473,55 @@ def write_report(run_dirs: list[Path], output: Path, images_dir: Path, results_d
     return text
 
 
+def default_paths(first_run: Path) -> tuple[Path, Path]:
+    """Where the page and its figures go without ``--docs``, ``--output`` or ``--images``: beside the run."""
+    folder = Path(first_run) / REPORT_DIR
+    return folder / "attention.md", folder / "images"
+
+
+def report_command(run_dirs: list[Path], output: Path, images: Path, results_dir: Path) -> str:
+    """The command that writes this page to ``output`` and its figures to ``images`` (the page prints it)."""
+    parts = ["python -m lerobot_tag.attention.report", *(str(d) for d in run_dirs)]
+    if (Path(output), Path(images)) == (DOCS_PAGE, DOCS_IMAGES):
+        parts.append("--docs")
+    elif (Path(output), Path(images)) != default_paths(run_dirs[0]):
+        parts += [f"--output {output}", f"--images {images}"]
+    if Path(results_dir) != Path(DEFAULT_RESULTS):
+        parts.append(f"--results {results_dir}")
+    return " ".join(parts)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument(
         "run_dirs",
         nargs="*",
         default=[DEFAULT_RUN],
-        help="lerobot-tag-attention output folders; the first "
-        "is the run the page details, every folder enters the recipe comparison",
+        help="lerobot-tag-attention output folders; the first is the run the page details, every folder enters the "
+        f"recipe comparison (default: {DEFAULT_RUN})",
     )
-    p.add_argument("--output", default="docs/attention.md")
-    p.add_argument("--images", default="docs/images")
-    p.add_argument("--results", default=DEFAULT_RESULTS, help="the experiment's results folder (cell JSONs)")
+    p.add_argument(
+        "--docs",
+        action="store_true",
+        help=f"write the project's page, {DOCS_PAGE}, and its figures in {DOCS_IMAGES}/ (run from the repository's "
+        "root), replacing the committed ones",
+    )
+    p.add_argument("--output", help=f"the page (default: <first run_dir>/{REPORT_DIR}/attention.md)")
+    p.add_argument("--images", help=f"the figures' folder (default: <first run_dir>/{REPORT_DIR}/images)")
+    p.add_argument(
+        "--results",
+        default=DEFAULT_RESULTS,
+        help="the experiment's results folder (cell JSONs) (default: %(default)s)",
+    )
     args = p.parse_args(argv)
+    if args.docs and (args.output or args.images):
+        p.error("--docs writes docs/attention.md and docs/images; give either it or --output / --images")
     dirs = [Path(d) for d in args.run_dirs]
-    command = "python -m lerobot_tag.attention.report " + " ".join(str(d) for d in dirs)
-    write_report(dirs, Path(args.output), Path(args.images), Path(args.results), command)
-    print(f"wrote {args.output}")
+    output, images = (DOCS_PAGE, DOCS_IMAGES) if args.docs else default_paths(dirs[0])
+    output, images = Path(args.output or output), Path(args.images or images)
+    command = report_command(dirs, output, images, Path(args.results))
+    write_report(dirs, output, images, Path(args.results), command)
+    print(f"wrote {output} and its figures in {images}")
 
 
 if __name__ == "__main__":

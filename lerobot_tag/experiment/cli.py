@@ -490,16 +490,13 @@ def experiment(cfg: ExperimentConfig) -> None:
         write_report(Path(cfg.results_dir), Path(cfg.docs_path), Path(cfg.images_dir))
         folders = run_folders(Path(cfg.attention_dir)) if cfg.attention_dir else []
         if folders:
+            from ..attention.report import report_command
             from ..attention.report import write_report as write_attention_report
 
-            command = "python -m lerobot_tag.attention.report " + " ".join(str(f) for f in folders)
-            write_attention_report(
-                folders,
-                Path(cfg.docs_path).parent / ATTENTION_PAGE,
-                Path(cfg.images_dir),
-                Path(cfg.results_dir),
-                command,
-            )
+            page = Path(cfg.docs_path).parent / ATTENTION_PAGE
+            # the page names the command that writes it where this stage does (--docs for the committed recipe's)
+            command = report_command(folders, page, Path(cfg.images_dir), Path(cfg.results_dir))
+            write_attention_report(folders, page, Path(cfg.images_dir), Path(cfg.results_dir), command)
 
 
 USAGE = "%(prog)s [--config_path=experiments/<recipe>/config.yaml] [--stages='[train]'] [--option=value ...]"

@@ -80,6 +80,8 @@ def test_the_report_stage_writes_the_attention_page_from_every_folder_swap_runs_
     assert [f.name for f in folders] == ["prob0.1_seed1", "prob0_seed1_retrain", "prob0_seed2"]
     assert output == tmp_path / "docs" / "attention.md" and results == tmp_path / "results"
     assert command.startswith("python -m lerobot_tag.attention.report ") and str(folders[0]) in command
+    # the command the page prints writes it where this stage did (not into the report's default, beside the run)
+    assert command.endswith(f" --output {output} --images {images} --results {results}")
 
 
 def test_an_inpainted_arm_is_refused_an_attention_dir_with_the_fix(tmp_path):
