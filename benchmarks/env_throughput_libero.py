@@ -33,7 +33,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
-from lerobot_tag.experiment.provenance import cpu_model, git_state, software_versions
+from lerobot_tag.reporting.provenance import cpu_model, git_state, software_versions
 
 BUSY_LOAD = 0.5
 CAMERAS = ["agentview_image", "robot0_eye_in_hand_image"]

@@ -27,7 +27,7 @@ import numpy as np
 
 from lerobot_tag.envs import rendering
 from lerobot_tag.envs.scene import build_model
-from lerobot_tag.experiment.provenance import cpu_model, git_state
+from lerobot_tag.reporting.provenance import cpu_model, git_state
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results" / "render_contexts.jsonl"

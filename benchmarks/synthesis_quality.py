@@ -46,7 +46,7 @@ import numpy as np
 
 from lerobot_tag import naming
 from lerobot_tag.datasets import episode_io
-from lerobot_tag.experiment.provenance import cpu_model, git_state
+from lerobot_tag.reporting.provenance import cpu_model, git_state
 from lerobot_tag.synthesis import masks as mask_ops
 from lerobot_tag.synthesis.inpaint import available_backends, make_inpainter, minimax_remover_available
 from lerobot_tag.synthesis.metrics import mask_iou, region_scores

@@ -6,17 +6,32 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 
 # tests/ is not a package: pytest puts it on sys.path, so the policy tests' helpers import as ``policy.helpers``.
-from policy.helpers import CHUNK, FRONT, PALIGEMMA_KITS, PI0, SMOLVLA, WRIST, make_policy, noise_for, preprocess
+from policy.helpers import (
+    CHUNK,
+    FRONT,
+    KITS,
+    PALIGEMMA_KITS,
+    PI0,
+    SMOLVLA,
+    WRIST,
+    make_config,
+    make_policy,
+    noise_for,
+    preprocess,
+)
 from policy.helpers import raw_observation as policy_observation
 
+from lerobot.policies.smolvla.smolvlm_with_expert import SmolVLMWithExpertModel
+
 from lerobot_tag.attention import AttentionCapture, capture_chunk, covered_patches, layout_for, object_shares
-from lerobot_tag.attention.capture import PaliGemmaAttentionLayout
+from lerobot_tag.attention.capture import has_layout
 from lerobot_tag.attention.recipes import (
     outcomes,
     recipe_pairs,
@@ -29,82 +44,235 @@ from lerobot_tag.attention.recipes import (
 from lerobot_tag.attention.runs import Run, load_run
 from lerobot_tag.attention.share import attention_share, chance, patch_fractions
 from lerobot_tag.attention.stats import compare_groups, paired_difference
+from lerobot_tag.guidance.adapter import TAGPolicyAdapter
+from lerobot_tag.guidance.construction import base_model_class
+from lerobot_tag.policies.tag_smolvla import attention as smolvla_attention
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "checkpoints" / "tag_pi0_tiny_reach"
+EVERY_KIT = pytest.mark.parametrize("kit", list(KITS.values()), ids=list(KITS))
 PALIGEMMA = pytest.mark.parametrize("kit", PALIGEMMA_KITS, ids=[k.type for k in PALIGEMMA_KITS])
 
 
 # --- capture ---------------------------------------------------------------------------------------
-@PALIGEMMA
+@torch.no_grad()
+def lerobot_prefix(kit, policy, batch: dict) -> tuple[torch.Tensor, list[torch.Tensor], int]:
+    """LeRobot's own prefix embeddings of ``batch`` (the base model's ``embed_prefix`` on the base policy's own
+    image preprocessing), those images, and the length of the suffix (the base's ``embed_suffix``)."""
+    model, base = policy.model, kit.base_policy_cls
+    base_model = base_model_class(type(model), base)
+    tokens, masks = batch["observation.language.tokens"], batch["observation.language.attention_mask"]
+    x_t = torch.zeros(masks.shape[0], policy.config.chunk_size, policy.config.max_action_dim)
+    t = torch.ones(masks.shape[0])
+    if kit is SMOLVLA:  # the state is a prefix token, the suffix is the chunk
+        images, img_masks = base.prepare_images(policy, batch)
+        state = base.prepare_state(policy, batch)
+        embs = base_model.embed_prefix(model, images, img_masks, tokens, masks, state=state)[0]
+        suffix = base_model.embed_suffix(model, x_t, t)[0]
+    else:  # pi0: a state token before the chunk; pi05: the chunk only
+        images, img_masks = base._preprocess_images(policy, batch)
+        embs = base_model.embed_prefix(model, images, img_masks, tokens, masks)[0]
+        state = (base.prepare_state(policy, batch),) if kit is PI0 else ()
+        suffix = base_model.embed_suffix(model, *state, x_t, t)[0]
+    return embs, images, suffix.shape[1]
+
+
+def expert_layers(kit, policy) -> list[bool]:
+    """Per expert layer, whether it attends to the suffix too (self-attention) or to the prefix only."""
+    if kit is SMOLVLA:
+        cfg, n = policy.config, len(policy.model.vlm_with_expert.lm_expert.layers)
+        every = cfg.self_attn_every_n_layers
+        return [("cross" not in cfg.attention_mode) or (every > 0 and i % every == 0) for i in range(n)]
+    return [True] * len(policy.model.paligemma_with_expert.gemma_expert.model.layers)
+
+
+@EVERY_KIT
 def test_captured_attention_has_one_distribution_per_action_token_layer_and_step(kit):
     policy = make_policy(kit=kit, guidance_scale=1.5)
     batch = preprocess(policy, policy_observation(2))
     _, att = capture_chunk(policy, batch, noise=noise_for(policy, 2))
     cfg = policy.config
-    layers = len(layout_for(policy).modules(policy))
+    prefix, _, suffix = lerobot_prefix(kit, policy, batch)
+    layers = expert_layers(kit, policy)
     cond, uncond = att.cond(), att.uncond()
-    # steps x layers x B x action tokens x keys; the keys: two cameras' patches, the prompt, the suffix
-    suffix = CHUNK + (1 if kit is PI0 else 0)  # pi0's state token
-    keys = 2 * 16 + cfg.tokenizer_max_length + suffix
-    assert cond.shape == uncond.shape == (cfg.num_inference_steps, layers, 2, CHUNK, keys)
-    assert att.uncond_steps == list(range(cfg.num_inference_steps))
+    # steps x layers x B x action tokens x keys; the keys: LeRobot's prefix (two cameras' patches, the prompt, and
+    # smolvla's state token), then the suffix (pi0's state token and the chunk; pi05's and smolvla's chunk)
+    keys = prefix.shape[1] + suffix
+    assert suffix == CHUNK + (1 if kit is PI0 else 0)
+    assert cond.shape == uncond.shape == (cfg.denoising_steps, len(layers), 2, CHUNK, keys)
+    assert layout_for(policy).num_layers(policy) == len(layers)
+    assert att.uncond_steps == list(range(cfg.denoising_steps))
     # each row (mean over heads) is a distribution over every key, before any restriction to patches
     for w in (cond, uncond):
         assert torch.allclose(w.sum(-1), torch.ones(()), atol=1e-5)
         assert (w >= 0).all()
-    assert att.patches(cond, "front").shape[-1] == att.layout.num_patches == 16
-    assert att.layout.cameras == {FRONT: slice(0, 16), WRIST: slice(16, 32)}
+        for layer, self_attention in enumerate(layers):
+            on_suffix = w[:, layer, ..., prefix.shape[1] :]
+            # a cross-attention layer (smolvla's odd ones) reads the prefix only; a self-attention layer the chunk too
+            assert (on_suffix.sum(-1) > 0).all() if self_attention else (on_suffix == 0).all()
+    n = att.layout.num_patches
+    assert att.patches(cond, "front").shape[-1] == n == 16
+    assert att.layout.cameras == {FRONT: slice(0, n), WRIST: slice(n, 2 * n)}
     assert att.layout.grid == (4, 4)
 
 
-@PALIGEMMA
+@pytest.mark.parametrize(
+    "kit, overrides",
+    [(PI0, {}), (KITS["tag_pi05"], {}), (SMOLVLA, {}), (SMOLVLA, {"add_image_special_tokens": True})],
+    ids=["tag_pi0", "tag_pi05", "tag_smolvla", "tag_smolvla-image_markers"],
+)
+def test_the_key_layout_names_each_cameras_patch_tokens_in_lerobots_prefix(kit, overrides):
+    """Each camera's key columns hold exactly that camera's image embedding in the prefix LeRobot builds."""
+    policy = make_policy(kit=kit, **overrides)
+    batch = preprocess(policy, policy_observation(2))
+    prefix, images, _ = lerobot_prefix(kit, policy, batch)
+    layout = layout_for(policy).keys(policy, batch)
+    assert list(layout.cameras) == [FRONT, WRIST]
+    with torch.no_grad():
+        for key, image in zip(layout.cameras, images, strict=False):
+            (emb,) = policy.model.embed_images([image])
+            assert emb.shape[1] == layout.num_patches
+            torch.testing.assert_close(prefix[:, layout.cameras[key]], emb, rtol=0, atol=0)
+    if overrides:  # two start markers and one end marker around each camera's tokens
+        assert layout.cameras == {FRONT: slice(2, 18), WRIST: slice(21, 37)}
+
+
+def instrumentation(policy) -> list:
+    """Every module's hooks and instance attributes: what a recording could leave behind."""
+    return [
+        (name, sorted(vars(m)), list(m._forward_hooks), list(m._forward_pre_hooks))
+        for name, m in policy.named_modules()
+    ]
+
+
+def shadowed(kit, policy) -> set[str]:
+    """The layout's instrumentation: pi0/pi05 the expert's hooked attention modules, smolvla the methods it shadows."""
+    if kit is SMOLVLA:
+        return {f"vlm.{k}" for k in vars(policy.model.vlm_with_expert) if k == "eager_attention_forward"} | {
+            f"model.{k}" for k in vars(policy.model) if k == "denoise_step"
+        }
+    layers = policy.model.paligemma_with_expert.gemma_expert.model.layers
+    return {f"layer{i}" for i, layer in enumerate(layers) if layer.self_attn._forward_hooks}
+
+
+@EVERY_KIT
 @pytest.mark.parametrize("w", [1.0, 1.25])
-def test_capturing_leaves_the_chunk_bit_identical_and_removes_its_hooks(kit, w):
+def test_capturing_leaves_the_chunk_bit_identical_and_removes_its_instrumentation(kit, w):
     policy = make_policy(kit=kit, guidance_scale=w)
     batch = preprocess(policy, policy_observation(2))
     noise = noise_for(policy, 2)
     policy.reset()
     plain = policy.predict_action_chunk(batch, noise=noise)
+    before = instrumentation(policy)  # after a plain chunk, which sets the sampler's own attributes
+    with AttentionCapture(policy, batch):
+        assert shadowed(kit, policy)  # the recording is in place inside the block
     captured, att = capture_chunk(policy, batch, noise=noise)
     policy.reset()
     after = policy.predict_action_chunk(batch, noise=noise)
     assert torch.equal(plain, captured) and torch.equal(plain, after)
-    assert all(not m._forward_hooks for m in layout_for(policy).modules(policy))
+    assert not shadowed(kit, policy) and instrumentation(policy) == before
+    if kit is SMOLVLA:  # no shadowing attribute left: the methods are LeRobot's (and TAG's) own again
+        assert "eager_attention_forward" not in vars(policy.model.vlm_with_expert)
+        assert "denoise_step" not in vars(policy.model)
     assert (att.uncond() is None) == (w == 1.0)  # w = 1 is the plain policy: cond rows only
+    # an error inside the block removes the recording too
+    with pytest.raises(ZeroDivisionError), AttentionCapture(policy, batch):
+        1 / 0  # noqa: B018
+    assert instrumentation(policy) == before
 
 
-def test_a_guidance_interval_gives_uncond_rows_only_on_its_steps():
-    policy = make_policy(guidance_scale=1.5, guidance_interval=[0.5, 1.0])
+@EVERY_KIT
+def test_a_guidance_interval_gives_uncond_rows_only_on_its_steps(kit):
+    policy = make_policy(kit=kit, guidance_scale=1.5, guidance_interval=[0.5, 1.0])
     batch = preprocess(policy, policy_observation(1))
     _, att = capture_chunk(policy, batch, noise=noise_for(policy, 1))
-    assert att.uncond_steps == [s for s, g in enumerate(policy.config.guided_steps(10)) if g]
-    assert 0 < len(att.uncond_steps) < 10 and att.cond().shape[0] == 10
+    steps = policy.config.denoising_steps
+    assert att.uncond_steps == [s for s, g in enumerate(policy.config.guided_steps(steps)) if g]
+    assert 0 < len(att.uncond_steps) < steps and att.cond().shape[0] == steps
 
 
-def test_smolvla_has_no_layout_yet_and_says_what_it_needs():
-    with pytest.raises(NotImplementedError, match="eager_attention_forward"):
-        layout_for(make_policy(kit=SMOLVLA))
+def test_a_policy_without_a_layout_gets_the_adapters_error():
+    class NoLayout(PI0.policy_cls):
+        tag_attention_layout = TAGPolicyAdapter.tag_attention_layout  # the adapter's default
 
-
-def test_the_hook_refuses_a_model_that_returns_no_probabilities():
-    policy = make_policy(guidance_scale=1.0)
+    assert all(has_layout(k.policy_cls) for k in KITS.values()) and not has_layout(NoLayout)
+    policy = NoLayout(make_config(PI0))
     batch = preprocess(policy, policy_observation(1))
-    with AttentionCapture(policy, batch) as cap:
-        with pytest.raises(RuntimeError, match="eager"):
-            cap._hook(0)(None, (), (torch.zeros(1), None))
+    message = "NoLayout provides no attention layout, which lerobot-tag-attention needs: implement tag_attention_layout"
+    with pytest.raises(NotImplementedError, match=message):
+        layout_for(policy)
+    with pytest.raises(NotImplementedError, match=message):
+        capture_chunk(policy, batch)
 
 
-def test_masks_are_resized_like_the_image():
-    policy = make_policy()
-    mask = torch.zeros(1, 32, 32, dtype=torch.bool)
-    mask[0, 0:4, 0:4] = True
-    framed = PaliGemmaAttentionLayout().to_model_frame(policy, mask)
-    assert framed.shape == (1, 64, 64)
-    assert covered_patches(framed, (4, 4))[0].nonzero().flatten().tolist() == [0]
+@PALIGEMMA
+def test_the_hook_refuses_a_model_that_returns_no_probabilities(kit):
+    policy = make_policy(kit=kit, guidance_scale=1.0)
+    batch = preprocess(policy, policy_observation(1))
+    attention = policy.model.paligemma_with_expert.gemma_expert.model.layers[0].self_attn
+    with AttentionCapture(policy, batch):
+        (hook,) = attention._forward_hooks.values()  # the layout's hook on the expert's first layer
+        with pytest.raises(RuntimeError, match="returned no attention probabilities: the expert is not running eager"):
+            hook(attention, (), (torch.zeros(1), None))
+
+
+def test_the_smolvla_probabilities_reproduce_lerobots_eager_attention():
+    """attention_probs (grouped key heads, a mask) times the values is LeRobot's eager_attention_forward output."""
+    g = torch.Generator().manual_seed(0)
+    batch, queries, keys, heads, kv_heads, dim = 2, 5, 7, 6, 2, 8
+    query = torch.randn(batch, queries, heads, dim, generator=g)
+    key, value = (torch.randn(batch, keys, kv_heads, dim, generator=g) for _ in range(2))
+    mask = torch.rand(batch, queries, keys, generator=g) > 0.4
+    mask[..., 0] = True
+    owner = SimpleNamespace(num_attention_heads=heads, num_key_value_heads=kv_heads)
+    out = SmolVLMWithExpertModel.eager_attention_forward(owner, mask, batch, dim, query, key, value)
+    probs = smolvla_attention.attention_probs(mask, dim, query, key)
+    assert probs.shape == (batch, heads, queries, keys)
+    assert torch.allclose(probs.sum(-1), torch.ones(())) and (probs[~mask[:, None].expand_as(probs)] == 0).all()
+    # each key head serves heads / kv_heads consecutive query heads, as LeRobot expands them
+    grouped = value.repeat_interleave(heads // kv_heads, dim=2).transpose(1, 2)
+    again = torch.matmul(probs, grouped).transpose(1, 2).reshape(out.shape)
+    torch.testing.assert_close(again, out, rtol=1e-5, atol=1e-6)
+    tiled = value.repeat(1, 1, heads // kv_heads, 1).transpose(1, 2)  # the other grouping does not reproduce it
+    assert not torch.allclose(torch.matmul(probs, tiled).transpose(1, 2).reshape(out.shape), out, atol=1e-3)
+
+
+def test_the_smolvla_recording_refuses_probabilities_that_do_not_reproduce_lerobots_output(monkeypatch):
+    policy = make_policy(kit=SMOLVLA, guidance_scale=1.25)
+    batch = preprocess(policy, policy_observation(1))
+    right = smolvla_attention.attention_probs
+    monkeypatch.setattr(smolvla_attention, "attention_probs", lambda *a: right(*a).flip(-1))  # wrong keys
+    with pytest.raises(RuntimeError, match="does not reproduce SmolVLMWithExpertModel.eager_attention_forward"):
+        capture_chunk(policy, batch, noise=noise_for(policy, 1))
+    assert not shadowed(SMOLVLA, policy)  # and the methods are restored after the error
+    monkeypatch.setattr(smolvla_attention, "attention_probs", right)
+    _, att = capture_chunk(policy, batch, noise=noise_for(policy, 1))
+    assert att.cond().shape[0] == policy.config.denoising_steps
+
+
+@EVERY_KIT
+def test_masks_are_resized_like_the_image(kit):
+    """A mask goes to the model's frame by the base's own resize-with-pad: the patches it covers are those its
+    pixels cover in the base's preprocessed image (pi0 and pi05 pad both sides, smolvla the left and top)."""
+    policy = make_policy(kit=kit)
+    layout = layout_for(policy)
+    keys = layout.keys(policy, preprocess(policy, policy_observation(1)))
+    square = torch.zeros(1, 32, 32, dtype=torch.bool)
+    square[0, 0:4, 0:4] = True
+    framed = layout.to_model_frame(policy, square)
+    assert framed.shape == (1, *keys.resolution) and framed.dtype == torch.bool
+    assert covered_patches(framed, keys.grid)[0].nonzero().flatten().tolist() == [0]
+    tall = torch.zeros(1, 32, 16, dtype=torch.bool)  # padded in width to the model's square frame
+    tall[0, 4:12, 2:6] = True
+    image = tall.float()[:, None].expand(1, 3, 32, 16).contiguous()
+    preprocess_images = kit.base_policy_cls.prepare_images if kit is SMOLVLA else kit.base_policy_cls._preprocess_images
+    seen = preprocess_images(policy, {FRONT: image})[0][0]  # the camera first (pi0 adds the missing one after it)
+    expected = covered_patches(seen[0, 0] > 0, keys.grid)  # the image in [-1, 1]: the mask's pixels are > 0
+    assert expected.sum() > 0
+    assert torch.equal(covered_patches(layout.to_model_frame(policy, tall), keys.grid)[0], expected)
 
 
 def _synthetic_scene(seed: int):
@@ -118,10 +286,11 @@ def _synthetic_scene(seed: int):
     return Scene("synthetic", seed, seed, obs["task"][0], obs, image, image, image, target, [other], ["blue"])
 
 
-def test_scenes_analysed_as_one_batch_match_one_at_a_time():
+@EVERY_KIT
+def test_scenes_analysed_as_one_batch_match_one_at_a_time(kit):
     from lerobot_tag.attention.analysis import analyze_scene, analyze_scenes
 
-    policy = make_policy(guidance_scale=1.5)
+    policy = make_policy(kit=kit, guidance_scale=1.5)
     pre = lambda obs: preprocess(policy, obs)  # noqa: E731
     scenes = [_synthetic_scene(s) for s in (3, 4)]
     together = analyze_scenes(policy, pre, scenes, 1.5, "background")

@@ -1,20 +1,32 @@
 """Installing the distribution makes the TAG policy types known to LeRobot's scripts with no extra flag."""
 
+import json
 import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
+from lerobot_tag import registry
+
 REPO = Path(__file__).resolve().parents[1]
+
+
+def builtin_types() -> str:
+    """Every built-in TAG type and its policy class's name, from the registry, as the subprocess's argument (JSON):
+    the subprocess itself must not import lerobot_tag before LeRobot's plugin discovery does."""
+    return json.dumps({name: registry.get(name).policy_cls.__name__ for name in registry.BUILTIN})
+
 
 DISCOVER = textwrap.dedent(
     """
+    import json
     import sys
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.utils.import_utils import register_third_party_plugins
-    TYPES = {"tag_pi0": "TAGPI0Policy", "tag_pi05": "TAGPI05Policy", "tag_smolvla": "TAGSmolVLAPolicy"}
-    assert not set(TYPES) & set(PreTrainedConfig.get_known_choices())
+    TYPES = json.loads(sys.argv[1])
+    assert TYPES and not set(TYPES) & set(PreTrainedConfig.get_known_choices())
+    assert "lerobot_tag" not in sys.modules
     register_third_party_plugins()  # what lerobot-train and lerobot-eval do first
     assert set(TYPES) <= set(PreTrainedConfig.get_known_choices())
     from lerobot.policies.factory import get_policy_class
@@ -38,7 +50,7 @@ def run(code: str, cwd: Path, *args: str, pythonpath: str | None = None) -> str:
 
 
 def test_discovery_from_the_editable_install(tmp_path):
-    module_file = run(DISCOVER, tmp_path)
+    module_file = run(DISCOVER, tmp_path, builtin_types())
     assert Path(module_file).is_relative_to(REPO)
 
 
@@ -59,7 +71,7 @@ def test_discovery_from_a_built_wheel(tmp_path):
         timeout=300,
     )
     assert (site / "lerobot_policy_tag" / "__init__.py").is_file()
-    module_file = run(DISCOVER, tmp_path, pythonpath=str(site))
+    module_file = run(DISCOVER, tmp_path, builtin_types(), pythonpath=str(site))
     assert Path(module_file).is_relative_to(site)
 
 

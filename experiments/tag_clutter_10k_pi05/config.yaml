@@ -43,3 +43,19 @@ eval:
   suite_scales: [1.0, 1.25]
   suite_mode: background
   guide_baseline: false
+# The page's primary claims (the paper's, as the results issue lists them), each a fixed comparison of cells and a
+# direction, written here before their verdicts were computed; the cells themselves were evaluated earlier, and each
+# comparison is the paper's own setting (w = 1.25, the background), not one picked from the tables. The rule
+# (lerobot_tag/reporting/verdict.py): Holm over this list at alpha 0.05; scenes of these checkpoints or training seeds
+# as each kind says (lerobot_tag/experiment/verdicts.py). Everything else on the page is exploratory.
+primary_claims:
+  - {name: guidance_success, kind: guidance, direction: up,
+     text: "Guidance raises success (w = 1.25 background vs unguided, every setting)"}
+  - {name: guidance_wrong_object, kind: guidance, metric: wrong_object, direction: down,
+     text: "Guidance lowers wrong-object executions (the same cells)"}
+  - {name: swap_success, kind: swap, direction: up,
+     text: "Training with the swap raises success (prob 0.1 vs 0, unguided, every setting)"}
+  - {name: static_beats_realtime, kind: uncond, static: background, realtime: erase, settings: ['d6', 'near'], direction: up,
+     text: "A static uncond image beats a real-time one (background vs erase at w = 1.25; d6, near)"}
+  - {name: falls_off, kind: scale, low: 1.25, high: 8.0, settings: ['d6', 'near'], direction: down,
+     text: "Success falls off at large w (w = 8 vs 1.25, background; d6, near)"}

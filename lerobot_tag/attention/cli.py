@@ -45,7 +45,7 @@ IDENTITY = (
 @dataclass
 class AttentionConfig:
     policy_path: str = "checkpoints/tag_pi0_tiny_reach"  # a TAG checkpoint folder (its pretrained_model)
-    # Experiment setting names (lerobot_tag.experiment.plan.parse_setting): d6, near, lookalike+d6, nominal...
+    # Experiment setting names (lerobot_tag.envs.settings.parse_setting): d6, near, lookalike+d6, nominal...
     settings: list[str] = field(default_factory=lambda: ["d6", "near"])
     first_seed: int = 100_000  # the experiment's eval_seed: episodes lerobot-eval --seed=100000 runs
     num_scenes: int = 100  # scenes per setting: reset seeds first_seed .. first_seed + num_scenes - 1

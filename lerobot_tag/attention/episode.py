@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..experiment.plan import Setting
+from ..envs.settings import Setting
 from .analysis import analyze_scene, scene_images
 from .scene import SceneMaker, project_to_pixels
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiment.figures import save_figure
+from ..reporting.figures import save_figure
 
 TARGET_COLOR, DISTRACTOR_COLOR = "lime", "white"
 

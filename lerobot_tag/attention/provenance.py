@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-from ..experiment.provenance import git_state, sha256_file, software_versions
+from ..reporting.provenance import git_state, sha256_file, software_versions
 
 REPO = Path(__file__).resolve().parents[2]
 

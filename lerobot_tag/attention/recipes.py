@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..experiment.plan import DEFAULT_POLICY_TYPE, TrainRun
+from ..reporting.layout import DEFAULT_POLICY_TYPE, TrainRun
 from .runs import Run, excesses, fmt_ci, fmt_p, scene_values
 from .stats import Groups, Paired, bootstrap_mean, compare_groups, paired_difference
 

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiment.plan import Cell
-from ..experiment.provenance import checkpoint_sha
+from ..reporting.layout import cell_name
+from ..reporting.provenance import checkpoint_sha
+from ..reporting.pvalues import pval
 
 
 @dataclass
@@ -27,7 +28,7 @@ class Run:
 
     @property
     def guided_cell(self) -> str:
-        return Cell(self.config["guidance_scale"], self.config["uncond_mode"]).name
+        return cell_name(self.config["guidance_scale"], self.config["uncond_mode"])
 
 
 def load_run(path: Path, results_dir: Path) -> Run:
@@ -69,7 +70,8 @@ def fmt_ci(mean: float, low: float, high: float, digits: int = 3) -> str:
 
 
 def fmt_p(p: float) -> str:
-    return f"{p:.2g}" if p >= 1e-4 else "< 1e-4"
+    """An exploratory p-value (its page's q-value beside it, :mod:`lerobot_tag.reporting.pvalues`)."""
+    return pval(p, floor=1e-4)
 
 
 def scene_values(scenes: list[dict], branch: str, key: str = "target", view: str = "all") -> np.ndarray:

@@ -1,6 +1,6 @@
 """A tag_clutter scene as the policy sees it at an episode's first step, with exact object masks.
 
-An experiment setting name (``d6``, ``near``, ``lookalike+d6``; :func:`lerobot_tag.experiment.plan.parse_setting`)
+An experiment setting name (``d6``, ``near``, ``lookalike+d6``; :func:`lerobot_tag.envs.settings.parse_setting`)
 and a reset seed give the same scene as ``lerobot-eval --seed=<first seed>`` gives that episode (the
 env derives its episode seed from the reset seed, which the cell JSONs record). The target's mask is
 the env's own ``<cam>_target_mask`` stream; the distractors' come from one MuJoCo segmentation render
@@ -18,7 +18,7 @@ from lerobot.envs.utils import preprocess_observation
 
 from .. import naming
 from ..envs.env import TagClutterEnv
-from ..experiment.plan import Setting, parse_setting
+from ..envs.settings import Setting, parse_setting
 
 
 @dataclass

@@ -16,8 +16,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..reporting.provenance import UNRECORDED, checkpoint
 from .commands import write_json_atomic
-from .provenance import UNRECORDED, checkpoint
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..reporting.figures import save_figure
+from ..reporting.pvalues import pval
+from ..reporting.stats import changes, effects_difference
 from .cells import CellStats, Paired, load_cells, matched_seeds, paired, pool, split_schedule_sweep, versus
-from .figures import save_figure
 from .grounding import load_sensitivity, unmeasured_runs
 from .grounding_curve import curve_lines, load_curves, plot_curves
 from .sensitivity import GROUNDING_RATIO
@@ -162,25 +164,33 @@ def _seeds_text(seeds: list[int], q: Question, non_reading: set[tuple[float, int
     return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}{blind_text}"
 
 
-def _with_paper(q: Question, verdicts: dict[str, str], alone: str) -> str:
-    """Whether the bases' verdicts agree with each other (``alone`` when one base answers), and on which the
-    paper's claim holds."""
+def _with_paper(q: Question, answers: dict[str, Paired], verdicts: dict[str, str], alone: str) -> str:
+    """Whether the bases' effects differ (a test of the difference, never a difference of verdicts; ``alone``
+    when one base answers), and on which bases the paper's claim is nominally met (exploratory)."""
     if len(verdicts) < 2:
         together = alone
-    elif len(set(verdicts.values())) == 1:
-        together = f"The bases agree: {next(iter(verdicts.values()))}."
     else:
-        together = "The bases differ."
-    holds = [b for b, v in verdicts.items() if v == q.paper]
+        p = effects_difference([changes(d.gained, d.lost, d.pairs) for d in answers.values()])
+        test = "Welch" if len(answers) == 2 else "Alexander-Govern"
+        same = len(set(verdicts.values())) == 1
+        if p < 0.05:
+            together = f"The bases' effects differ ({test} test of the difference of the effects, p {pval(p)})."
+        elif same:
+            together = f"The bases agree: {next(iter(verdicts.values()))} (difference of the effects p {pval(p)})."
+        else:
+            together = (
+                "Their verdicts differ, but their effects do not differ significantly (a test of the "
+                f"difference of the effects, {test}, p {pval(p)})."
+            )
     if q.paper is None:
         return f"{together} The paper does not measure this alone."
-    if not holds:
-        return f"{together} The paper's claim ({q.paper}) holds on no base here."
-    if len(holds) < len(verdicts):
-        where = " and ".join(holds) + " only"
-    else:
-        where = "every base here" if len(holds) > 1 else holds[0]
-    return f"{together} The paper's claim ({q.paper}) holds on {where}."
+    met = [b for b, v in verdicts.items() if v == q.paper]
+    if not met:
+        return f"{together} No base here shows the paper's claim ({q.paper}) at p < 0.05."
+    return (
+        f"{together} Nominally (p < 0.05 per base, uncorrected; the primary claims are on the page's top), "
+        f"{q.paper} on {' and '.join(met)}."
+    )
 
 
 def agreement(
@@ -224,7 +234,7 @@ def agreement(
         verdicts = {b: q.verdict(d) for b, d in answers.items()}
         each = "; ".join(
             f"{b} ({_seeds_text(seeds[b], q, non_reading.get(b, set()))}) +{d.gained} / -{d.lost} "
-            f"(p {d.p_value:.2g}): {verdicts[b]}"
+            f"(p {pval(d.p_value)}): {verdicts[b]}"
             for b, d in answers.items()
         )
         unevaluated = sorted(set(measured) - set(have))
@@ -232,7 +242,7 @@ def agreement(
             alone, unpaired = "Only one base has these cells.", "No seed has both cells"
         else:
             alone, unpaired = "Only one base has a reading seed here.", "Without a seed whose runs are measured to read"
-        said = [f"{each}. {_with_paper(q, verdicts, alone)}"] if answers else []
+        said = [f"{each}. {_with_paper(q, answers, verdicts, alone)}"] if answers else []
         said += [f"{unpaired}: {', '.join(unread)}."] * bool(unread)
         said += [f"Not evaluated: {', '.join(unevaluated)}."] * bool(unevaluated)
         over = f" (scenes gained / lost over {', '.join(common)})" if answers else ""

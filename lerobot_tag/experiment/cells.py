@@ -16,18 +16,12 @@ from pathlib import Path
 
 from scipy.stats import binomtest
 
-from .provenance import check_one_checkpoint
+from ..reporting.provenance import check_one_checkpoint
+from ..reporting.pvalues import pval
+from ..reporting.stats import wilson
 
 RATES = ("is_success", "wrong_object", "near_miss")
 Z95 = 1.959964
-
-
-def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a binomial rate (sound at 0% and 100%, unlike the normal one)."""
-    if n <= 0:
-        raise ValueError("wilson() needs at least one trial")
-    ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method="wilson")
-    return float(ci.low), float(ci.high)
 
 
 @dataclass
@@ -222,4 +216,4 @@ def versus(before: CellStats | None, after: CellStats | None, key: str = "is_suc
         return "-"
     d = paired(before, after, key)
     p = d.p_value
-    return f"+{d.gained} / -{d.lost} (p {'< 1e-4' if p < 1e-4 else f'{p:.2g}'})" if d.pairs else "-"
+    return f"+{d.gained} / -{d.lost} (p {pval(p, floor=1e-4)})" if d.pairs else "-"

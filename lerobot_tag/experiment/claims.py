@@ -6,6 +6,7 @@ are apart), so the page says what the evaluations show, whichever way that goes.
 
 from __future__ import annotations
 
+from ..reporting.pvalues import pval
 from .cells import CellStats, apart, overlap, paired, pct, points, settings_of
 
 STATIC_MODES = ("background", "black")
@@ -30,8 +31,14 @@ def _falls_off(peak: CellStats, big: CellStats) -> bool:
     return big.rate("is_success") < peak.rate("is_success") and apart(peak, big, "is_success")
 
 
+# Below this largest scale a curve says nothing of "large w" (the paper's fall-off is at w of 3 and more).
+LARGE_SCALE = 3.0
+
+
 def _fall_off(peak: CellStats, big: CellStats) -> str:
     if big.rate("is_success") >= peak.rate("is_success"):
+        if big.scale < LARGE_SCALE:
+            return f"w = {big.scale:g} is the largest scale tested: it says nothing of large w"
         return "does not fall off"
     if _falls_off(peak, big):
         return "falls off; the CIs are apart"
@@ -123,7 +130,7 @@ def _scene_lines(pairs: list[tuple[CellStats | None, CellStats | None]]) -> list
         out.append(
             f"  - Scene by scene, {event} with guidance only in {total.gained} scenes, without only in "
             f"{total.lost}, of {total.pairs} over {len(pairs)} settings: exact sign test p = "
-            f"{total.p_value:.2g} (p < 0.05 in {sure} setting(s) alone)."
+            f"{pval(total.p_value)} (p < 0.05 in {sure} setting(s) alone)."
         )
     return out
 

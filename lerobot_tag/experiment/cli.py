@@ -27,9 +27,13 @@ from lerobot.configs import parser
 from .. import registry
 from ..cli_help import doc_summary, print_help_if_asked
 from ..envs.inpainted_background import BACKGROUND_SOURCES
-from . import commands, provenance
+from ..envs.settings import parse_setting
+from ..reporting import provenance
+from ..reporting.layout import DEFAULT_POLICY_TYPE, TrainRun
+from . import commands
 from .grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
-from .plan import DEFAULT_POLICY_TYPE, EvalPlan, TrainRun, parse_setting
+from .plan import EvalPlan
+from .verdicts import PrimaryClaim
 
 STAGES = ("record", "train", "sensitivity", "attention", "eval", "report")
 SENSITIVITY_EPISODES = 20
@@ -80,6 +84,9 @@ class ExperimentConfig:
     # The same recipe trained on other policy types (policy type -> its results_dir), compared with this one on
     # its page (experiment/bases.py).
     bases: dict[str, str] = field(default_factory=dict)
+    # The page's primary claims, fixed before their verdicts are computed (experiment/verdicts.py, the rule in
+    # reporting/verdict.py); the page opens with their verdicts, and every other test on it is exploratory.
+    primary_claims: list[PrimaryClaim] = field(default_factory=list)
     # Where each run's final checkpoint is kept once trained (``<checkpoints_dir>/<run>``, committed), and
     # where training and evaluation look first: output_dir does not outlive a session, and a run takes longer
     # to train than to evaluate. Empty: checkpoints stay in output_dir only.

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from .provenance import sha256_file
+from ..reporting.provenance import sha256_file
 
 BIN = Path(sys.executable).parent
 

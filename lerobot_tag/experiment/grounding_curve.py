@@ -12,8 +12,9 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from . import commands, provenance
-from .figures import save_figure
+from ..reporting import provenance
+from ..reporting.figures import save_figure
+from . import commands
 
 CURVE_FILE = "sensitivity_curve.json"
 SAME_EPISODES = ("episodes", "first_episode_seed", "counterfactual_source")  # what must match to reuse a result

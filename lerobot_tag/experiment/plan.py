@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..envs.tasks import COLORS, PALETTES, PERTURBATIONS, TARGET_COLORS, parse_task, plain_targets
+from ..envs.settings import Setting, parse_setting
+from ..reporting.layout import TrainRun, cell_name
 
 GUIDANCE_SCALES = (1.0, 1.25, 1.5, 2.0, 3.0, 8.0)
 UNCOND_MODES = ("background", "black", "erase", "gray_mask")
@@ -17,86 +18,6 @@ MODE_STREAMS = {"background": "background", "black": None, "erase": "erased", "g
 # Guidance schedules as flow-time intervals (pi0 integrates t from 1, noise, to 0): a step whose start time
 # t has t_lo < t <= t_hi is guided (--policy.guidance_interval); with 10 steps each half is 5 steps.
 INTERVALS = {"all": None, "first_half": (0.5, 1.0), "second_half": (0.0, 0.5), "middle": (0.25, 0.75)}
-
-
-@dataclass(frozen=True)
-class Setting:
-    """An evaluation scene distribution: a task, a distractor count and a perturbation suite."""
-
-    name: str
-    task: str = "reach"
-    num_distractors: int = 3
-    perturbation: str = "none"
-
-    @property
-    def description(self) -> str:
-        """What the scenes hold, for a report: distractors, which words are named, the suite."""
-        palette = parse_task(self.task)[1]
-        if palette == "lookalike":
-            scene = (
-                f"{self.num_distractors} look-alike distractors (the target's colour in the other size, "
-                f"then near colours); the instruction names a size and any of {len(COLORS)} colours"
-            )
-        elif palette == "near":
-            targets = ", ".join(TARGET_COLORS)
-            scene = (
-                f"{self.num_distractors} distractors, the target's near colours first (e.g. red: orange, "
-                f"pink); the target is {targets} (the training words)"
-            )
-        else:
-            targets = ", ".join(plain_targets(self.num_distractors))
-            scene = f"{self.num_distractors} distractors in distinct colours; the target is {targets}"
-        suite = "" if self.perturbation == "none" else f", `{self.perturbation}` perturbation"
-        return f"{self.task}: {scene}{suite}"
-
-    def env_args(self, image_size: int) -> list[str]:
-        return [
-            "--env.type=tag_clutter",
-            f"--env.task={self.task}",
-            f"--env.num_distractors={self.num_distractors}",
-            f"--env.perturbation={self.perturbation}",
-            f"--env.image_size={image_size}",
-        ]
-
-
-def parse_setting(name: str) -> Setting:
-    """``nominal`` | ``d<N>`` (N distractors) | ``near`` | ``lookalike`` | a perturbation suite
-    (``camera``, ..., ``all``), optionally joined with ``+``: ``lookalike+d6``, ``noise+d6``."""
-    task, n, perturbation = "reach", 3, "none"
-    for part in name.split("+"):
-        if part == "nominal":
-            continue
-        if part in PALETTES and part != "distinct":
-            task = f"reach_{part}"
-        elif part.startswith("d") and part[1:].isdigit():
-            n = int(part[1:])
-        elif part in PERTURBATIONS and part != "none":
-            perturbation = part
-        else:
-            raise ValueError(
-                f"Unknown setting part {part!r} in {name!r}; use nominal, d<N>, near, lookalike or one of "
-                f"{[p for p in PERTURBATIONS if p != 'none']}, joined with '+'."
-            )
-    parse_task(task)
-    return Setting(name=name, task=task, num_distractors=n, perturbation=perturbation)
-
-
-DEFAULT_POLICY_TYPE = "tag_pi0"
-
-
-@dataclass(frozen=True)
-class TrainRun:
-    """One training run: a TAG policy type with ``counterfactual_prob`` (0: its base's plain training) and a
-    seed. tag_pi0's runs keep their first names (``prob0.1_seed1``); other types are prefixed with theirs."""
-
-    counterfactual_prob: float
-    seed: int
-    policy_type: str = DEFAULT_POLICY_TYPE
-
-    @property
-    def name(self) -> str:
-        name = f"prob{self.counterfactual_prob:g}_seed{self.seed}"
-        return name if self.policy_type == DEFAULT_POLICY_TYPE else f"{self.policy_type}_{name}"
 
 
 @dataclass(frozen=True)
@@ -117,10 +38,7 @@ class Cell:
 
     @property
     def name(self) -> str:
-        if self.guidance_scale == 1.0:
-            return "w1"
-        suffix = "" if self.interval == "all" else f"_{self.interval}"
-        return f"w{self.guidance_scale:g}_{self.uncond_mode}{suffix}"
+        return cell_name(self.guidance_scale, self.uncond_mode, self.interval)
 
     @property
     def interval_bounds(self) -> list[float] | None:

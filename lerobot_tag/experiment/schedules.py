@@ -13,6 +13,7 @@ import json
 from collections import defaultdict
 from pathlib import Path
 
+from ..reporting.pvalues import pval
 from .cells import CellStats, paired, pool
 from .plan import INTERVALS
 
@@ -105,7 +106,7 @@ def schedule_section(main: list[dict], sweep: list[dict], costs: dict[str, str] 
 
 def _versus(every: CellStats, s: CellStats) -> str:
     p = paired(every, s, "is_success")
-    return f"+{p.gained} / -{p.lost}, p = {p.p_value:.2g}"
+    return f"+{p.gained} / -{p.lost}, p = {pval(p.p_value)}"
 
 
 def schedule_costs(results: Path = BENCHMARKS, policy_type: str = "tag_pi0", chunk_size: int = 10) -> dict[str, str]:

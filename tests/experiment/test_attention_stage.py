@@ -8,10 +8,13 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_tag import registry
 from lerobot_tag.attention import cli as attention_cli
 from lerobot_tag.attention import report as attention_report
-from lerobot_tag.experiment import cli, provenance
+from lerobot_tag.experiment import cli
 from lerobot_tag.experiment import report as experiment_report
+from lerobot_tag.guidance.adapter import TAGPolicyAdapter
+from lerobot_tag.reporting import provenance
 
 from .test_kept_checkpoints import _config as _kept_config
 from .test_kept_checkpoints import _pretrained
@@ -49,12 +52,14 @@ def test_every_run_with_a_checkpoint_is_measured_and_a_retrained_one_from_scratc
     monkeypatch.setattr(attention_cli, "run_attention", _fake_attention(calls))
     with caplog.at_level(logging.WARNING, logger=cli.logger.name):
         cli.experiment(cfg)
-    assert [c.experiment_run for c in calls] == ["prob0.1_seed1", "prob0_seed1"]  # seed 2 has no checkpoint
-    first = calls[0]
-    assert first.policy_path == str(tmp_path / "kept" / "prob0.1_seed1")
-    assert (first.settings, first.num_scenes, first.first_seed) == (["d6", "near"], 100, cfg.eval_seed)
-    assert first.output_dir == str(tmp_path / "attention" / "prob0.1_seed1")
-    assert "tag_smolvla has no attention capture" in caplog.text
+    # seed 2 has no checkpoint; tag_smolvla has an attention layout, so its run is measured too
+    assert [c.experiment_run for c in calls] == ["prob0.1_seed1", "prob0_seed1", "tag_smolvla_prob0.1_seed1"]
+    for call in (calls[0], calls[2]):
+        run = call.experiment_run
+        assert call.policy_path == str(tmp_path / "kept" / run)
+        assert (call.settings, call.num_scenes, call.first_seed) == (["d6", "near"], 100, cfg.eval_seed)
+        assert call.output_dir == str(tmp_path / "attention" / run)
+    assert "no attention capture" not in caplog.text
 
     done = tmp_path / "attention" / "prob0.1_seed1" / "d6" / "seed100000.json"
     done.parent.mkdir(parents=True)
@@ -65,6 +70,21 @@ def test_every_run_with_a_checkpoint_is_measured_and_a_retrained_one_from_scratc
     (tmp_path / "kept" / "prob0.1_seed1" / "model.safetensors").write_bytes(b"retrained")
     cli.experiment(cfg)
     assert not done.exists()  # another checkpoint: measured again from scratch
+
+
+def test_a_type_without_an_attention_layout_is_skipped_with_a_warning(tmp_path, monkeypatch, caplog):
+    """A TAG type whose policy keeps the adapter's default tag_attention_layout (it cannot be measured)."""
+    smolvla = registry.get("tag_smolvla").policy_cls
+    monkeypatch.setattr(smolvla, "tag_attention_layout", TAGPolicyAdapter.tag_attention_layout)
+    cfg = _config(tmp_path, stages=["attention"], policy_types=["tag_pi0", "tag_smolvla"])
+    for name in ("prob0.1_seed1", "tag_smolvla_prob0.1_seed1"):
+        _pretrained(tmp_path / "kept" / name)
+    calls = []
+    monkeypatch.setattr(attention_cli, "run_attention", _fake_attention(calls))
+    with caplog.at_level(logging.WARNING, logger=cli.logger.name):
+        cli.experiment(cfg)
+    assert [c.experiment_run for c in calls] == ["prob0.1_seed1"]
+    assert "skipping the attention of tag_smolvla_prob0.1_seed1: tag_smolvla has no attention capture" in caplog.text
 
 
 def test_the_report_stage_writes_the_attention_page_from_every_folder_swap_runs_first(tmp_path, monkeypatch):

@@ -143,20 +143,22 @@ def test_agreement_says_where_the_bases_agree_differ_and_meet_the_paper(tmp_path
     assert (
         "- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6, near): "
         "tag_pi0 (seed 1) +16 / -0 (p 3.1e-05): more successes; tag_smolvla (seed 1; not reading its "
-        "instruction: 1) +0 / -0 (p 1): no clear change. The bases differ. The paper's claim (more successes) "
-        "holds on tag_pi0 only."
+        "instruction: 1) +0 / -0 (p 1): no clear change. The bases' effects differ (Welch test of the difference "
+        "of the effects, p 2e-05). Nominally (p < 0.05 per base, uncorrected; the primary claims are on the page's "
+        "top), more successes on tag_pi0."
     ) in text
     # no scene reaches a wrong object in these cells: the bases agree, and neither shows the paper's claim
     assert (
         "tag_smolvla (seed 1; not reading its instruction: 1) +0 / -0 (p 1): no clear change. The bases "
-        "agree: no clear change. The paper's claim (fewer wrong-object executions) holds on no base here."
+        "agree: no clear change (difference of the effects p 1). No base here shows the paper's claim (fewer "
+        "wrong-object executions) at p < 0.05."
     ) in text
     # the swap alone: tag_pi0 gains 5 + 5 scenes (p 0.002), tag_smolvla loses 10 + 10
     assert (
         "- **The swap alone (prob 0.1 against 0, both w = 1)** (scenes gained / lost over d6, near): tag_pi0 "
         "(seed 1) +10 / -0 (p 0.002): more successes; tag_smolvla (seed 1; not reading its instruction: 1 "
-        "(prob 0.1)) +0 / -20 (p 1.9e-06): fewer successes. The bases differ. The paper does not measure this "
-        "alone."
+        "(prob 0.1)) +0 / -20 (p 1.9e-06): fewer successes. The bases' effects differ (Welch test of the "
+        "difference of the effects, p 3.9e-09). The paper does not measure this alone."
     ) in text
     assert "background against erase" not in text  # no erase cell: the question is left out, not answered
     # each base's measured runs, then those with cells but no record (their baselines here)
@@ -175,8 +177,9 @@ def test_agreement_pools_only_the_settings_every_base_has(tmp_path):
     text = "\n".join(bases_section({"tag_pi0": pi0, "tag_pi05": pi05}))
     assert (
         "(scenes gained / lost over near): tag_pi0 (seed 1) +10 / -0 (p 0.002): more successes; tag_pi05 "
-        "(seed 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes. The paper's claim "
-        "(more successes) holds on every base here."
+        "(seed 1) +10 / -0 (p 0.002): more successes. The bases agree: more successes (difference of the effects "
+        "p 1). Nominally (p < 0.05 per base, uncorrected; the primary claims are on the page's top), more "
+        "successes on tag_pi0 and tag_pi05."
     ) in text
     assert "- tag_pi05: not measured: tag_pi05_prob0.1_seed1" in text  # it has cells but no sensitivity record
 
@@ -217,12 +220,13 @@ def test_readers_only_pairs_the_seeds_whose_runs_read(tmp_path):
     every, readers = text.split("The same questions over only the training seeds whose runs read")
     assert (
         "tag_pi0 (seeds 1, 2; not reading its instruction: 2) +8 / -0 (p 0.0078): more successes; tag_pi05 "
-        "(seed 1) +4 / -0 (p 0.12): no clear change. The bases differ."
+        "(seed 1) +4 / -0 (p 0.12): no clear change. Their verdicts differ, but their effects do not differ "
+        "significantly (a test of the difference of the effects, Welch, p 1)."
     ) in every
     assert (
         "- **Guidance at w = 1.25 (background) against w = 1** (scenes gained / lost over d6): tag_pi0 (seed 1) "
-        "+5 / -0 (p 0.062): no clear change. Only one base has a reading seed here. The paper's claim (more "
-        "successes) holds on no base here. Without a seed whose runs are measured to read: tag_pi05."
+        "+5 / -0 (p 0.062): no clear change. Only one base has a reading seed here. No base here shows the paper's "
+        "claim (more successes) at p < 0.05. Without a seed whose runs are measured to read: tag_pi05."
     ) in readers
     # the wrong-object question has the same cells, and nothing else is asked of these cells
     assert readers.count("- **") == 2

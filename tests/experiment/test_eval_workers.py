@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_tag.experiment import cli, commands, provenance
+from lerobot_tag.experiment import cli, commands
+from lerobot_tag.reporting import provenance
 
 from .test_kept_checkpoints import _config, _pretrained
 

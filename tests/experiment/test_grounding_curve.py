@@ -4,10 +4,10 @@ import json
 
 import pytest
 
-from lerobot_tag.experiment import provenance
 from lerobot_tag.experiment.bases import bases_section
 from lerobot_tag.experiment.grounding import grounding_section
 from lerobot_tag.experiment.grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
+from lerobot_tag.reporting import provenance
 
 HEADER = {"run": "tag_pi05_prob0.1_seed1", "policy_type": "tag_pi05", "counterfactual_prob": 0.1, "train_seed": 1}
 ENV = {"git": {"commit": "abc", "dirty": False}}

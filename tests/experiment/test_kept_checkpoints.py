@@ -6,8 +6,9 @@ import hashlib
 import logging
 from pathlib import Path
 
-from lerobot_tag.experiment import cli, commands, provenance
-from lerobot_tag.experiment.plan import TrainRun
+from lerobot_tag.experiment import cli, commands
+from lerobot_tag.reporting import provenance
+from lerobot_tag.reporting.layout import TrainRun
 
 from .test_provenance import _checkpoint
 

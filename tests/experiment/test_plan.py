@@ -2,8 +2,10 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_tag.envs.settings import parse_setting
 from lerobot_tag.experiment.cli import ExperimentConfig
-from lerobot_tag.experiment.plan import Cell, EvalPlan, TrainRun, grid_cells, parse_setting
+from lerobot_tag.experiment.plan import Cell, EvalPlan, grid_cells
+from lerobot_tag.reporting.layout import TrainRun
 
 
 def test_parse_setting_combines_parts():

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from lerobot_tag.experiment import backfill as bf
-from lerobot_tag.experiment import provenance
 from lerobot_tag.experiment.cells import load_cells, pool
 from lerobot_tag.experiment.report import provenance_section, write_report
+from lerobot_tag.reporting import provenance
 
 from .test_report import _cell
 

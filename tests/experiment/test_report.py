@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from lerobot_tag.experiment.cells import Paired, load_cells, paired, pool, wilson
-from lerobot_tag.experiment.report import render, write_report
+from lerobot_tag.experiment.cells import Paired, load_cells, paired, pool
+from lerobot_tag.experiment.report import render, stats_context, write_report
+from lerobot_tag.reporting.stats import wilson
 
 
 def test_wilson_matches_known_values_and_stays_in_bounds():
@@ -149,7 +150,7 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
             _cell(tmp_path, 0.1, seed, "nominal", scale, "black", 0.8 - 0.1 * scale)
             _cell(tmp_path, 0.1, seed, "nominal", scale, "erase", 0.85 if scale == 2.0 else 0.8)
     stats = pool(load_cells(tmp_path))
-    text = render(stats, None, {})
+    text = render(stats_context(stats))
     assert "black: success peaks at w = 1 (80.0%" in text
     assert "at w = 8 it is 0.0% (falls off; the CIs are apart)" in text
     # a drop within the intervals is not called a fall-off
@@ -162,11 +163,11 @@ def test_report_says_when_guidance_does_not_help(tmp_path):
         "erase 85.0% (static lower, but the CIs overlap: no clear difference"
     ) in text
     assert "baseline (prob 0): none yet" in text
-    only_two = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)]), None, {})
+    only_two = render(stats_context(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] in (1.0, 1.25)])))
     assert "black: success peaks" not in only_two  # a curve needs two guided scales
     assert "Wrong-object executions: tag_pi0 unguided 0.0% [0, 9]; at its most successful guided" in only_two
     only_unguided = pool([c for c in load_cells(tmp_path) if c["guidance_scale"] == 1.0])
-    assert "Not enough cells yet to compare" in render(only_unguided, None, {})  # no empty headings
+    assert "Not enough cells yet to compare" in render(stats_context(only_unguided))  # no empty headings
 
 
 def test_static_against_realtime_says_apart_and_tied(tmp_path):
@@ -174,12 +175,12 @@ def test_static_against_realtime_says_apart_and_tied(tmp_path):
     for scale, (static, realtime) in {1.25: (0.9, 0.3), 2.0: (0.5, 0.5)}.items():
         _cell(tmp_path, 0.1, 1, "d6", scale, "background", static)
         _cell(tmp_path, 0.1, 1, "d6", scale, "gray_mask", realtime)
-    text = render(pool(load_cells(tmp_path)), None, {})
+    text = render(stats_context(pool(load_cells(tmp_path))))
     assert (
         "best static w = 1.25, background 90.0% vs best real-time w = 2, gray_mask 50.0% (static higher; the "
         "CIs are apart; paper: static better)"
     ) in text
-    tied = render(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] != 1.25]), None, {})
+    tied = render(stats_context(pool([c for c in load_cells(tmp_path) if c["guidance_scale"] != 1.25])))
     assert "vs best real-time w = 2, gray_mask 50.0% (tied; paper: static better)" in tied
 
 
@@ -254,7 +255,7 @@ def test_summary_counts_settings_and_scenes(results, tmp_path):
     assert "| `d6` | +10.0; scenes 8 up, 0 down; per seed +10, +10 |" in summary
     assert (
         "Scene by scene, a success with guidance only in 24 scenes, without only in 0, of 160 over 2 "
-        f"settings: exact sign test p = {2 / 2**24:.2g} (p < 0.05 in 2 setting(s) alone)."
+        f"settings: exact sign test p = {2 / 2**24:.2g} (q "
     ) in summary
     assert "success higher with the CIs apart in 0 of 2 settings, the other way in 0" in summary
     assert "wrong object lower with the CIs apart in 1 of 2 settings" in summary  # the swap on nominal

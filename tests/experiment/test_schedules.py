@@ -4,8 +4,9 @@ import json
 
 import pytest
 
-from lerobot_tag.experiment.plan import INTERVALS, Cell, EvalPlan, TrainRun
+from lerobot_tag.experiment.plan import INTERVALS, Cell, EvalPlan
 from lerobot_tag.experiment.report import write_report
+from lerobot_tag.reporting.layout import TrainRun
 
 from .test_report import _cell
 

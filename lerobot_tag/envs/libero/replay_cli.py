@@ -32,7 +32,7 @@ from ... import naming
 from ...atomic import write_atomic
 from ...datasets.frame_store import FrameStoreWriter
 from ...datasets.layout import check_stream_storage, pixel_layout
-from ...experiment.provenance import git_state, sha256_file, software_versions
+from ...reporting.provenance import git_state, sha256_file, software_versions
 from .configs import DEFAULT_CAMERA_NAME_MAPPING
 
 logger = logging.getLogger(__name__)

@@ -20,7 +20,7 @@ import sys
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from .plan import Cell
+from .layout import cell_name
 
 UNRECORDED = "unrecorded"
 PACKAGES = ("lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag")
@@ -136,7 +136,7 @@ def checkpoint_sha(cell: dict) -> str | None:
 
 
 def _cell_name(c: dict) -> str:
-    return f"{c['run']}/{c['setting']['name']}/{Cell(c['guidance_scale'], c['uncond_mode']).name}"
+    return f"{c['run']}/{c['setting']['name']}/{cell_name(c['guidance_scale'], c['uncond_mode'])}"
 
 
 def check_one_checkpoint(cells: list[dict]) -> None:
