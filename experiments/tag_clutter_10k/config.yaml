@@ -12,6 +12,8 @@ results_dir: experiments/tag_clutter_10k/results
 # first: outputs/ does not outlive a session (checkpoints/README.md).
 checkpoints_dir: checkpoints/tag_clutter_10k
 docs_path: docs/results.md
+# The README's what-holds block is this page's verdicts, rewritten with the page.
+readme: README.md
 images_dir: docs/images
 # Training data: 600 scripted-expert demonstrations of reach among 4 distinct colours.
 train_setting: nominal

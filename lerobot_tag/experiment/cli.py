@@ -87,6 +87,8 @@ class ExperimentConfig:
     # The page's primary claims, fixed before their verdicts are computed (experiment/verdicts.py, the rule in
     # reporting/verdict.py); the page opens with their verdicts, and every other test on it is exploratory.
     primary_claims: list[PrimaryClaim] = field(default_factory=list)
+    # A README whose what-holds block the report stage rewrites from this page's verdicts (the project's main page).
+    readme: str = ""
     # Where each run's final checkpoint is kept once trained (``<checkpoints_dir>/<run>``, committed), and
     # where training and evaluation look first: output_dir does not outlive a session, and a run takes longer
     # to train than to evaluate. Empty: checkpoints stay in output_dir only.

@@ -11,6 +11,7 @@ cells of one setting came from different checkpoints).
 
 from __future__ import annotations
 
+import os
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -20,7 +21,7 @@ from ..envs.settings import parse_setting
 from ..reporting.figures import save_figure
 from ..reporting.page import PageContext, Section, render_page
 from ..reporting.provenance import describe
-from ..reporting.verdict import RULE_TEXT
+from ..reporting.verdict import RULE_TEXT, describe_unit
 from ..reporting.verdict import table as verdict_table
 from .arms import arm_section
 from .bases import bases_section
@@ -462,8 +463,11 @@ def stats_context(stats: list[CellStats], **config) -> PageContext:
     return PageContext(results_dir=Path(DEFAULT_RESULTS), stats=stats, config=config)
 
 
-def page_context(results_dir: Path, docs_path: Path, images_dir: Path, config_path: Path | None = None) -> PageContext:
-    """The context of the page of ``results_dir``: its cells (seeds matched), its config, its plots drawn."""
+def page_context(
+    results_dir: Path, docs_path: Path, images_dir: Path, config_path: Path | None = None, draw_to: Path | None = None
+) -> PageContext:
+    """The context of the page of ``results_dir``: its cells (seeds matched), its config, its plots drawn (into
+    ``images_dir``, or ``draw_to`` when given, e.g. to check a page without touching its images)."""
     main, sweep = split_schedule_sweep(load_cells(results_dir))
     cells, left_out = matched_seeds(main)
     stats = pool(cells)
@@ -485,23 +489,57 @@ def page_context(results_dir: Path, docs_path: Path, images_dir: Path, config_pa
         left_out=left_out,
         policy_type=(main or sweep)[0].get("policy_type", "tag_pi0"),
     )
-    images, modes = {}, {s.mode for s in stats if s.mode}
-    if plot_scale_curves(stats, images_dir / "results_guidance_scale.png"):
+    images, modes, drawn = {}, {s.mode for s in stats if s.mode}, draw_to or images_dir
+    if plot_scale_curves(stats, drawn / "results_guidance_scale.png"):
         images["success vs guidance scale"] = ctx.link(images_dir / "results_guidance_scale.png")
     bars_mode = "background" if "background" in modes else min(modes, default="")
-    if plot_settings_bars(stats, images_dir / "results_settings.png", bars_mode):
+    if plot_settings_bars(stats, drawn / "results_settings.png", bars_mode):
         images["success per setting"] = ctx.link(images_dir / "results_settings.png")
     ctx.data["images"] = images
     return ctx
 
 
+README_START, README_END = "<!-- what-holds: generated -->", "<!-- /what-holds -->"
+
+
+def readme_block(results: list, page: str) -> list[str]:
+    """The README's short "what holds": each primary claim's verdict and effect, linking to the page's table."""
+    lines = []
+    for v in results:
+        if v.estimate is None:
+            lines.append(f"- **{v.verdict}**: {v.spec.text} ({v.reason}).")
+            continue
+        e = v.estimate
+        effect = f"{100 * e.effect:+.1f} points [{100 * e.low:+.1f}, {100 * e.high:+.1f}]"
+        lines.append(f"- **{v.verdict}**: {v.spec.text}: {effect}, {describe_unit(e)}.")
+    return [*lines, "", f"Each row with its test and correction: [What holds]({page}#what-holds)."]
+
+
+def update_readme(readme: Path, block: list[str]) -> str:
+    """``readme`` with the text between its what-holds markers replaced by ``block`` (the markers must be there)."""
+    text = readme.read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{readme} has no {README_START} ... {README_END} block to write the verdicts into.")
+    head, rest = text.split(README_START, 1)
+    return head + README_START + "\n" + "\n".join(block) + "\n" + README_END + rest.split(README_END, 1)[1]
+
+
+def page_text(ctx: PageContext) -> str:
+    attention = AttentionSummary(ATTENTION_PAGE) if ctx.config.get("attention_dir") else None
+    return render(ctx, results_page(attention))
+
+
 def write_report(results_dir: Path, docs_path: Path, images_dir: Path, config_path: Path | None = None) -> str:
     ctx = page_context(results_dir, docs_path, images_dir, config_path)
-    attention = AttentionSummary(ATTENTION_PAGE) if ctx.config.get("attention_dir") else None
-    text = render(ctx, results_page(attention))
+    text = page_text(ctx)
     docs_path.parent.mkdir(parents=True, exist_ok=True)
     docs_path.write_text(text)
     print(f"wrote {docs_path} ({len(ctx.stats)} cells) and {len(ctx.data['images'])} plots under {images_dir}")
+    readme = ctx.config.get("readme")
+    if readme and ctx.data.get("verdicts"):  # the project's main page also writes the README's summary of it
+        block = readme_block(ctx.data["verdicts"], os.path.relpath(docs_path, Path(readme).parent))
+        Path(readme).write_text(update_readme(Path(readme), block))
+        print(f"wrote the verdicts into {readme}")
     return text
 
 

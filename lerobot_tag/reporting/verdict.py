@@ -21,12 +21,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from .stats import Estimate, holm
+from .stats import BOOTSTRAP_SAMPLES, Estimate, holm
 
 ALPHA = 0.05
 MIN_SEEDS = 3
 DIRECTIONS = ("up", "down", "same", "not_below")
 UNITS = {"scenes": "scenes of these checkpoints", "seeds": "training seeds"}
+
+
+def describe_unit(e: Estimate) -> str:
+    """``2700 scenes of these checkpoints``, ``3 training seeds``, ``1 training seed``."""
+    return f"{e.n} {UNITS[e.unit]}" if e.n != 1 else f"1 {UNITS[e.unit].replace('seeds', 'seed')}"
 
 
 @dataclass(frozen=True)
@@ -56,10 +61,12 @@ class Verdict:
     reason: str = ""
 
 
+def _too_few_seeds(est: Estimate) -> bool:
+    return est.unit == "seeds" and est.n < MIN_SEEDS
+
+
 def _rule(spec: ClaimSpec, est: Estimate, adjusted: float) -> tuple[str, str]:
     m = spec.margin / 100
-    if est.unit == "seeds" and est.n < MIN_SEEDS:
-        return "not shown", f"{est.n} training seeds; the rule asks for at least {MIN_SEEDS}"
     significant = adjusted < ALPHA
     if spec.direction in ("up", "down"):
         sign = 1 if spec.direction == "up" else -1
@@ -81,12 +88,16 @@ def _rule(spec: ClaimSpec, est: Estimate, adjusted: float) -> tuple[str, str]:
 
 def verdicts(claims: list[tuple[ClaimSpec, Estimate | None, str]]) -> list[Verdict]:
     """Each claim's verdict; ``claims`` holds (spec, estimate or None, why it is missing), Holm over the tested."""
-    tested = [(i, est) for i, (_, est, _) in enumerate(claims) if est is not None]
+    # The family: the claims that can be decided (a claim over too few seeds is reported, not tested).
+    tested = [(i, est) for i, (_, est, _) in enumerate(claims) if est is not None and not _too_few_seeds(est)]
     adjusted = dict(zip([i for i, _ in tested], holm([est.p for _, est in tested]), strict=True))
     out = []
     for i, (spec, est, missing) in enumerate(claims):
         if est is None:
             out.append(Verdict(spec, None, None, "not tested", missing))
+        elif _too_few_seeds(est):
+            reason = f"{_count(est.n, 'training seed')}; the rule asks for at least {MIN_SEEDS}"
+            out.append(Verdict(spec, est, None, "not shown", reason))
         else:
             out.append(Verdict(spec, est, adjusted[i], *_rule(spec, est, adjusted[i])))
     return out
@@ -94,6 +105,18 @@ def verdicts(claims: list[tuple[ClaimSpec, Estimate | None, str]]) -> list[Verdi
 
 def _points(x: float) -> str:
     return f"{100 * x:+.1f}"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def fmt_p(p: float | None, unit: str) -> str:
+    """A claim's p; a bootstrap p of 0 is below the resolution of its samples, not zero."""
+    if p is None:
+        return "-"
+    floor = 1 / BOOTSTRAP_SAMPLES if unit == "seeds" else None
+    return f"< {floor:g}" if floor is not None and p < floor else f"{p:.2g}"
 
 
 def table(results: list[Verdict]) -> list[str]:
@@ -107,12 +130,12 @@ def table(results: list[Verdict]) -> list[str]:
             lines.append(f"| {v.spec.text} | - | - | - | **not tested**: {v.reason} |")
             continue
         e = v.estimate
-        unit = f"{e.n} {UNITS[e.unit]}"
+        unit = describe_unit(e)
         detail = f"; {e.detail}" if e.detail else ""
         reason = f" ({v.reason})" if v.reason else ""
         lines.append(
             f"| {v.spec.text} | {_points(e.effect)} [{_points(e.low)}, {_points(e.high)}]{detail} | {unit} | "
-            f"{e.p:.2g} ({v.adjusted_p:.2g}) | **{v.verdict}**{reason} |"
+            f"{fmt_p(e.p, e.unit)} ({fmt_p(v.adjusted_p, e.unit)}) | **{v.verdict}**{reason} |"
         )
     return lines
 
