@@ -178,3 +178,14 @@ def test_lerobot_train_shows_why_a_tag_field_is_refused():
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert result.returncode != 0
     assert "invalid TAGPI0Config: Unknown uncond_mode 'backgroud'; choose one of ['background'" in result.stderr
+
+
+def test_a_bad_field_in_a_checkpoints_config_shows_its_reason(kit, tmp_path, caplog):
+    import json
+
+    make_policy(kit=kit).save_pretrained(tmp_path)
+    config = json.loads((tmp_path / "config.json").read_text())
+    (tmp_path / "config.json").write_text(json.dumps({**config, "guidance_scale": -2.0}))
+    with caplog.at_level("ERROR", logger="lerobot_tag.guidance.config"), pytest.raises(Exception):  # noqa: B017
+        kit.policy_cls.from_pretrained(tmp_path)  # draccus: ParsingError("Couldn't instantiate class ...")
+    assert f"invalid {kit.config_cls.__name__}: guidance_scale=-2.0 is negative" in caplog.text
