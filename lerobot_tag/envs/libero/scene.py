@@ -1,10 +1,13 @@
 """Which geoms a LIBERO scene's streams hide, and rendering with them hidden (robosuite's own renderer).
 
 Hiding moves a geom to group 5, which robosuite's render options never draw (``vopt.geomgroup`` is
-``[0, 1, 1, 0, 0, 0]``), and restores its group after the render: the other pixels are exactly those
-of the camera, since LIBERO's lights cast no shadows. Renders read ``sim.data`` as robosuite left it
-(no ``mj_forward``), through robosuite's own render context and image convention, so an unhidden
-render is pixel for pixel the image robosuite's camera sensor would take at that moment.
+``[0, 1, 1, 0, 0, 0]``), and restores its group after the render: the image is the scene rendered without
+those geoms, pixel for pixel what a render with them moved out of view gives. LIBERO's lights cast no
+shadows, so the image differs from the camera's where the hidden geoms were drawn and, in a scene with a
+reflective box or plane (libero_spatial's and libero_goal's stove base, reflectance 0.5), where that surface
+mirrored them. Renders read ``sim.data`` as robosuite left it (no ``mj_forward``), through robosuite's own
+render context and image convention, so an unhidden render is pixel for pixel the image robosuite's camera
+sensor would take at that moment.
 """
 
 from __future__ import annotations
