@@ -7,6 +7,10 @@
     data/demo_<i>/obs/agentview_rgb, obs/eye_in_hand_rgb
                           (T, H, W, 3) uint8: robosuite's camera images returned by ``env.step(actions[i])``,
                           in the ``macros_image_convention`` orientation
+    data/demo_<i>.attrs   model_file: the MJCF of the scene the demo was recorded in (``sim.model.get_xml()``).
+                          LIBERO draws the fixtures' poses (cabinet, stove) at each reset into the model, not
+                          into the MuJoCo state, so only this XML restores them; its asset paths are those of the
+                          recording machine (:func:`local_model_xml` maps them to this installation)
 
 h5py is imported only when a file is opened (``pip install -e ".[libero]"``).
 """
@@ -15,6 +19,7 @@ from __future__ import annotations
 
 import json
 import re
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +39,7 @@ class Demo:
     states: np.ndarray  # (T, 1 + nq + nv)
     actions: np.ndarray  # (T, 7)
     frames: dict[str, np.ndarray]  # robosuite camera name -> (T, H, W, 3), in this process's image convention
+    model_file: str | None = None  # the demo's MJCF (its fixture poses), None where the file stores none
 
 
 def _h5py():
@@ -122,7 +128,10 @@ class LiberoDemoFile:
                 f"{self.path}: {name} is malformed: lengths {lengths}, actions {actions.shape}; each of states, "
                 "actions and the obs images needs one row per step, actions 7 columns."
             )
-        return Demo(name, int(_DEMO.match(name).group(1)), states, actions, frames)
+        model_file = g.attrs.get("model_file")
+        if isinstance(model_file, bytes):
+            model_file = model_file.decode()
+        return Demo(name, int(_DEMO.match(name).group(1)), states, actions, frames, model_file or None)
 
     def close(self) -> None:
         self._f.close()
@@ -160,3 +169,49 @@ def resolve_task(bddl_file_name: str | None, suite: str | None, task_id: int | N
         )
     _, name, i = min(matches)  # prefer the suite whose folder the file names (libero_10 and libero_90 share files)
     return name, i
+
+
+ASSET_TAGS = ("mesh", "texture", "hfield", "skin")
+FILE_ATTRS = ("file", "fileback", "filedown", "filefront", "fileleft", "fileright", "fileup")
+
+
+def _asset_roots() -> dict[str, Path]:
+    """Folder name in a recorded asset path -> where that folder's contents are installed here."""
+    import robosuite
+    from libero.libero import get_libero_path
+
+    return {"robosuite": Path(robosuite.__file__).parent, "assets": Path(get_libero_path("assets"))}
+
+
+def local_model_xml(xml: str, demo: str = "the demo", roots: dict[str, Path] | None = None) -> str:
+    """A recorded MJCF with every mesh and texture file found in this installation.
+
+    A file that exists is kept. Otherwise its path is cut after a ``robosuite`` folder (robosuite's own
+    meshes: ``.../robosuite/models/assets/robots/panda/...``) or an ``assets`` folder (LIBERO's:
+    ``.../libero/libero/assets/stable_scanned_objects/...``) and joined to that folder here, the last such
+    folder of the path first; the first candidate that exists wins. A file found nowhere raises, naming it.
+    """
+    roots = _asset_roots() if roots is None else roots
+    root = ET.fromstring(xml)
+    missing = []
+    for elem in root.iter():
+        if elem.tag not in ASSET_TAGS:
+            continue
+        for attr in FILE_ATTRS:
+            old = elem.get(attr)
+            if not old or Path(old).is_file():
+                continue
+            parts = Path(old).parts
+            candidates = [roots[p].joinpath(*parts[i + 1 :]) for i, p in enumerate(parts) if p in roots][::-1]
+            found = next((c for c in candidates if c.is_file()), None)
+            if found is None:
+                missing.append(old)
+            else:
+                elem.set(attr, str(found))
+    if missing:
+        raise FileNotFoundError(
+            f"{demo}'s model_file names {len(missing)} asset file(s) found neither at their recorded path nor under "
+            f"this installation's robosuite or LIBERO assets ({', '.join(str(r) for r in roots.values())}), e.g. "
+            f"{missing[0]}; install the LIBERO assets the file was recorded with."
+        )
+    return ET.tostring(root, encoding="unicode")

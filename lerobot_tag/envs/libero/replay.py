@@ -1,5 +1,12 @@
 """Replaying a LIBERO demonstration in ``TagLiberoEnv`` from its first recorded state, with exact streams.
 
+**The demo's scene.** LIBERO draws the fixtures' poses (cabinet, stove) at every reset into the model
+(``body_pos``), not into the MuJoCo state, and stores each demo's model as its ``model_file`` attribute. As
+LIBERO's own ``scripts/create_dataset.py`` does, the replay rebuilds the sim from that XML
+(``reset_from_xml_string``, its asset paths mapped to this installation) before setting ``states[0]``; a
+demo recorded after another reset than the replay's would otherwise diverge at its first step. A file
+without the attribute is replayed in the scene of the env's own reset.
+
 **Reset to ``states[0]``, nothing else.** A hard reset (a fresh ``MjData``), no settle steps, then LIBERO's
 ``set_init_state`` (``set_state_from_flattened`` + ``mj_forward``). Two pieces of controller state are not in
 MuJoCo's state: the arm controller caches the end-effector pose of the state it last read (the reset pose,
@@ -9,11 +16,15 @@ where holding the first action's gripper sign leads (LIBERO's ``states[0]`` foll
 Without the two, the first steps diverge (gripper velocity off by 0.1 rad/s after one step, measured);
 with them, replaying a demonstration recorded in this venv reproduces its states to 1e-11.
 
+**Checks.** After every action, each camera image must reach ``min_psnr`` against the recorded one and the
+state must stay within ``max_state_error`` of the recorded one; the first failure drops the demo, with its
+step and reason.
+
 **Same physics state as the recorded frames.** LIBERO's images are robosuite's camera sensor images, which
 the sensor samples on a timer inside the 25 substeps of a control step (at 0.048 of 0.05 s here), not at
 the end. The replay keeps that sensor for every camera and renders the streams from inside it, at the
 moment it samples, from the same ``MjData``: the camera is the image LIBERO would record, and each stream
-differs from it only where geoms are hidden.
+is the render of that moment with its geoms hidden (scene.py).
 """
 
 from __future__ import annotations
@@ -25,7 +36,7 @@ import numpy as np
 
 from ... import naming
 from .configs import DEFAULT_CAMERA_NAME_MAPPING
-from .demos import Demo
+from .demos import Demo, local_model_xml
 
 IMAGE_SUFFIX = "_image"
 
@@ -125,9 +136,19 @@ class DemoReplayer:
             inner.modify_observable(observable_name=raw, attribute="sensor", modifier=sampled)
 
     # ------------------------------------------------------------------ replay
-    def reset(self, state: np.ndarray, first_action: np.ndarray) -> dict:
+    def reset(self, state: np.ndarray, first_action: np.ndarray, model_xml: str | None = None) -> dict:
+        """The env at ``state``, in the scene ``model_xml`` describes (the demo's ``model_file``: its fixture
+        poses) where given, as LIBERO's own ``create_dataset.py`` restores a demo."""
         env = self.env
-        env.reset(seed=0)  # hard reset; init_states=False and num_steps_wait=0: no init state, no settle step
+        if model_xml is None or env._env is None:
+            env.reset(seed=0)  # hard reset; init_states=False and num_steps_wait=0: no init state, no settle step
+        if model_xml is not None:
+            # a new sim (a fresh MjData) from the XML, reset without sampling: the env's own hard reset would
+            # build a model only to replace it, so it runs only to build the env
+            env._env.reset_from_xml_string(model_xml)
+            env._find_geoms()  # the geoms of the new model
+            for robot in self._inner.robots:  # its controllers are new: LeRobot's control mode, as its reset sets it
+                robot.controller.use_delta = env.control_mode == "relative"
         model = env._scene.model
         if len(state) != 1 + model.nq + model.nv:
             raise ValueError(
@@ -169,30 +190,50 @@ class ReplayResult:
     rows: list[dict] = field(default_factory=list)
     psnr: dict[str, list[float]] = field(default_factory=dict)  # LeRobot camera name -> per step
     max_state_error: float = 0.0
-    diverged: dict | None = None  # {"first_diverging_step", "psnr", "camera"}
+    # {"first_diverging_step", "check": "image" with "camera" and "psnr", or "state" with "state_error"; "reason"}
+    diverged: dict | None = None
 
 
-def replay_demo(replayer: DemoReplayer, demo: Demo, min_psnr: float) -> ReplayResult:
-    """Replay ``demo``; the camera image after action ``k`` must match the recorded ``obs[k]`` within ``min_psnr``.
+def replay_demo(
+    replayer: DemoReplayer, demo: Demo, min_psnr: float, max_state_error: float = float("inf")
+) -> ReplayResult:
+    """Replay ``demo``; after action ``k`` each camera image must match the recorded ``obs[k]`` within ``min_psnr``,
+    and the state ``states[k + 1]`` within ``max_state_error`` (largest absolute difference over time, qpos, qvel).
 
-    Row ``k`` is the observation the robot had when it took action ``k``: the reset frame at ``states[0]``
-    for ``k = 0``, the frame after action ``k - 1`` otherwise (the frame LIBERO records after the last action
-    is checked, not kept).
+    The demo is restored first: its scene from ``model_file`` where the file has one (the fixture poses LIBERO drew
+    at the reset it was recorded after), then ``states[0]``. Row ``k`` is the observation the robot had when it took
+    action ``k``: the reset frame at ``states[0]`` for ``k = 0``, the frame after action ``k - 1`` otherwise (the frame
+    LIBERO records after the last action is checked, not kept). ``first_diverging_step`` is the first action after
+    which the state or an image no longer matches.
     """
     result = ReplayResult(psnr={replayer.names[c]: [] for c in demo.frames})
-    obs = replayer.reset(demo.states[0], demo.actions[0])
+    model_xml = None if demo.model_file is None else local_model_xml(demo.model_file, demo.name)
+    obs = replayer.reset(demo.states[0], demo.actions[0], model_xml)
     for k, action in enumerate(demo.actions):
         result.rows.append(obs)
-        if k:
-            result.max_state_error = max(
-                result.max_state_error, float(np.abs(replayer.sim_state() - demo.states[k]).max())
-            )
         obs = replayer.step(action)
         for raw, frames in demo.frames.items():
             cam = replayer.names[raw]
             value = psnr(obs["pixels"][cam], frames[k])
             result.psnr[cam].append(value)
             if value < min_psnr:
-                result.diverged = {"first_diverging_step": k, "psnr": round(value, 2), "camera": cam}
+                result.diverged = {
+                    "first_diverging_step": k,
+                    "check": "image",
+                    "psnr": round(value, 2),
+                    "camera": cam,
+                    "reason": f"step {k}: {cam} {value:.2f} dB < --min_psnr={min_psnr:g}",
+                }
+                return result
+        if k + 1 < len(demo.states):
+            error = float(np.abs(replayer.sim_state() - demo.states[k + 1]).max())
+            result.max_state_error = max(result.max_state_error, error)
+            if error > max_state_error:
+                result.diverged = {
+                    "first_diverging_step": k,
+                    "check": "state",
+                    "state_error": error,
+                    "reason": f"step {k}: state error {error:.3g} > --max_state_error={max_state_error:g}",
+                }
                 return result
     return result
