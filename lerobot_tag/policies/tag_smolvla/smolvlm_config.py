@@ -7,6 +7,12 @@ scratch (``load_vlm_weights=False``): ``AutoConfig.from_pretrained(model_id)`` f
 exactly these two calls, for its own model id only, with a :class:`~transformers.SmolVLMConfig` of
 the sizes below and the policy's locally built word tokenizer; everything else (the VLM, the action
 expert, the cross-attention projections, which parameters train) is LeRobot's own construction.
+
+The full size asks the hub, unless ``vlm_model_name`` is :data:`~.smolvlm_offline.OFFLINE_SMOLVLM_NAME`:
+then the same two calls are answered with SmolVLM2-500M's shapes (:mod:`.smolvlm_offline`, random
+weights) and a word tokenizer of its vocabulary size registered under that name, which the processors
+resolve too (an offline full-size build; :func:`offline_smolvlm` does the same for LeRobot's own
+``SmolVLAPolicy``).
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..common.tokenizer import TINY_VOCABULARY, load_tokenizer, register_word_tokenizer
+from .smolvlm_offline import OFFLINE_SMOLVLM_NAME, SMOLVLM2_500M_VOCABULARY_SIZE, smolvlm2_500m_config
 
 # SmolVLM's image markers, as its tokenizer spells them (``<image>`` is the config's image token).
 FAKE_IMAGE_TOKEN = "<fake_token_around_image>"
@@ -30,6 +37,11 @@ SMOLVLM_IMAGE_TOKENS: tuple[str, ...] = (FAKE_IMAGE_TOKEN, GLOBAL_IMAGE_TOKEN, I
 TINY_SMOLVLM_NAME = "lerobot_tag/tiny-smolvlm"
 TINY_SMOLVLA_TOKENIZER_NAME = "lerobot_tag/tiny-word-tokenizer-smolvla"
 register_word_tokenizer(TINY_SMOLVLA_TOKENIZER_NAME, TINY_VOCABULARY, SMOLVLM_IMAGE_TOKENS)
+# The stand-in of SmolVLM2-500M's tokenizer (its vocabulary size, the image markers), under the offline VLM's
+# name: a full-size config with that vlm_model_name tokenizes with it (resolved_tokenizer_name).
+register_word_tokenizer(
+    OFFLINE_SMOLVLM_NAME, TINY_VOCABULARY, SMOLVLM_IMAGE_TOKENS, vocab_size=SMOLVLM2_500M_VOCABULARY_SIZE
+)
 
 
 @dataclass(frozen=True)
@@ -209,12 +221,45 @@ def answer_smolvlm_hub_calls(model_id: str, vlm_config, processor) -> Iterator[N
             swe.AutoConfig, swe.AutoProcessor = real_config, real_processor
 
 
+def offline_smolvlm_config(tokenizer):
+    """SmolVLM2-500M-Video-Instruct's ``SmolVLMConfig`` (:mod:`.smolvlm_offline`) with ``tokenizer``'s ids."""
+    if len(tokenizer) != SMOLVLM2_500M_VOCABULARY_SIZE:
+        raise ValueError(
+            f"the offline SmolVLM2-500M has {SMOLVLM2_500M_VOCABULARY_SIZE} token embeddings; the tokenizer has "
+            f"{len(tokenizer)} ids (leave --policy.tokenizer_name unset for its stand-in)."
+        )
+    image_id = image_token_ids(tokenizer)["image"]
+    pad_id = tokenizer.pad_token_id if tokenizer.pad_token_id is not None else 0
+    return smolvlm2_500m_config(pad_token_id=pad_id, image_token_id=image_id if image_id is not None else 0)
+
+
+@contextmanager
+def offline_smolvlm(tokenizer_name: str = OFFLINE_SMOLVLM_NAME) -> Iterator[None]:
+    """While it is open, :data:`OFFLINE_SMOLVLM_NAME` builds SmolVLM2-500M's shapes with random weights in
+    any ``SmolVLMWithExpertModel`` (LeRobot's own ``SmolVLAPolicy`` too), tokenized by ``tokenizer_name``."""
+    tokenizer = load_tokenizer(tokenizer_name)
+    processor = LocalSmolVLMProcessor(tokenizer)
+    with answer_smolvlm_hub_calls(OFFLINE_SMOLVLM_NAME, offline_smolvlm_config(tokenizer), processor):
+        yield
+
+
 @contextmanager
 def local_smolvlm(config) -> Iterator[None]:
-    """Answer the hub calls of a small ``tag_smolvla`` config's VLM (a no-op for the full size)."""
+    """Answer the hub calls of a small ``tag_smolvla`` config's VLM, and of a full-size one whose
+    ``vlm_model_name`` is the offline SmolVLM2-500M; a no-op for any other full-size config."""
     size = MODEL_SIZES.get(config.model_size)
     if size is None:
-        yield
+        if config.vlm_model_name != OFFLINE_SMOLVLM_NAME:
+            yield
+            return
+        if config.load_vlm_weights:
+            raise ValueError(
+                f"vlm_model_name={OFFLINE_SMOLVLM_NAME!r} builds SmolVLM2-500M's shapes with random weights for "
+                "offline runs: there are no weights to load (load_vlm_weights=True). Use the hub's "
+                "'HuggingFaceTB/SmolVLM2-500M-Video-Instruct' to load them."
+            )
+        with offline_smolvlm(config.resolved_tokenizer_name):
+            yield
         return
     tokenizer = load_tokenizer(config.resolved_tokenizer_name)
     image_size = size.check_image_size(config.resize_imgs_with_padding, config.model_size)
