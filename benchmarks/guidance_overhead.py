@@ -5,6 +5,7 @@
     python benchmarks/guidance_overhead.py --policy all             # the three, one after the other
     python benchmarks/guidance_overhead.py --chunk-size 10          # the tag_clutter recipe's chunk
     python benchmarks/guidance_overhead.py --size full              # full size (random weights), bf16 on a GPU
+    python benchmarks/guidance_overhead.py --guiders apg cfg_zero_star cfg_rescale   # guidance variants too
 
 Prints a table and a JSON line per policy; a ratio is the median over rounds of the case's median
 against plain's median in the same round, with the range over rounds. "plain" is the TAG policy at
@@ -35,8 +36,15 @@ from lerobot.policies.factory import get_policy_class
 
 import lerobot_tag
 from lerobot_tag import naming, registry
+from lerobot_tag.guidance.guiders import APGConfig, CFGConfig, CFGZeroStarConfig
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
+# The guidance variants --guiders can time, at their settings' defaults (APG with the paper's momentum).
+GUIDERS = {
+    "cfg_rescale": CFGConfig(guidance_rescale=0.7),
+    "apg": APGConfig(eta=0.0, momentum=-0.5),
+    "cfg_zero_star": CFGZeroStarConfig(),
+}
 POLICY_TYPES = registry.names()
 BUSY_LOAD = 0.5
 
@@ -136,11 +144,12 @@ def run_policy(policy_type: str, args, device: str) -> dict:
     def batch():
         return batches[next(calls) % len(batches)]
 
-    def tag(mode: str, scale: float = w, reset: bool = False, interval: list[float] | None = None):
+    def tag(mode: str, scale: float = w, reset: bool = False, interval: list[float] | None = None, guider=None):
         def run():
             policy.config.uncond_mode = mode
             policy.config.guidance_scale = scale
             policy.config.guidance_interval = interval
+            policy.config.guider = guider or CFGConfig()
             if reset:
                 policy.reset()
             policy.predict_action_chunk(batch(), noise=noise)
@@ -164,6 +173,8 @@ def run_policy(policy_type: str, args, device: str) -> dict:
         "TAG background, first half": tag("background", interval=[0.5, 1.0]),
         "naive two-pass TAG": naive,
     }
+    for name in args.guiders:  # guidance variants (--policy.guider), each at its defaults
+        cases[f"TAG background, guider {name}"] = tag("background", guider=GUIDERS[name])
     if args.schedules:  # the other schedules of the results page's sweep (lerobot_tag.experiment.plan.INTERVALS)
         cases["TAG background, second half"] = tag("background", interval=[0.0, 0.5])
         cases["TAG background, middle"] = tag("background", interval=[0.25, 0.75])
@@ -184,7 +195,7 @@ def run_policy(policy_type: str, args, device: str) -> dict:
         f"\n{policy_type}: model_size={size} device={device} batch=1 steps=10 camera={camera_res}px "
         f"chunk={policy.config.chunk_size} threads={torch.get_num_threads()} rounds={args.rounds}"
     )
-    print(f"{'case':<32}{'median ms':>12}{'ratio':>8}{'round range':>16}")
+    print(f"{'case':<40}{'median ms':>12}{'ratio':>8}{'round range':>16}")
     for name, s in samples.items():
         # Each round's median against plain's median of the same round: drift between rounds cancels.
         ratios = [m / b for m, b in zip(round_medians[name], plain, strict=True)]
@@ -196,7 +207,7 @@ def run_policy(policy_type: str, args, device: str) -> dict:
             "ratio_max": max(ratios),
             "n": len(s),
         }
-        print(f"{name:<32}{statistics.median(s) * 1e3:>12.2f}{ratio:>8.2f}{min(ratios):>8.2f}-{max(ratios):.2f}")
+        print(f"{name:<40}{statistics.median(s) * 1e3:>12.2f}{ratio:>8.2f}{min(ratios):>8.2f}-{max(ratios):.2f}")
     return {
         "benchmark": "guidance_overhead",
         "policy_type": policy_type,
@@ -224,6 +235,13 @@ def main() -> None:
         type=int,
         default=None,
         help="actions per chunk (default: the policy's, 50; the tag_clutter recipe uses 10)",
+    )
+    parser.add_argument(
+        "--guiders",
+        nargs="*",
+        default=[],
+        choices=sorted(GUIDERS),
+        help="also time these guidance variants (--policy.guider.type) against plain and TAG's default rule",
     )
     parser.add_argument(
         "--schedules",

@@ -21,6 +21,7 @@ from typing import Any, ClassVar
 from lerobot.configs import PolicyFeature
 
 from .. import naming
+from .guiders import CFGConfig, GuiderConfig
 
 FULL = "full"
 
@@ -87,6 +88,9 @@ class TAGConfigMixin:
     model_size: str = FULL
     # None: the base policy's hub tokenizer for the full size, a locally built word tokenizer otherwise.
     tokenizer_name: str | None = None
+    # The rule that combines the two velocities of a guided step (--policy.guider.type=cfg|apg|cfg_zero_star and
+    # its fields, e.g. --policy.guider.eta=0.5); the default is TAG's rule. See lerobot_tag/guidance/guiders.py.
+    guider: GuiderConfig = field(default_factory=CFGConfig)
 
     # The model sizes this policy type knows besides "full" (set by each policy config).
     tag_model_sizes: ClassVar[tuple[str, ...]] = ()
@@ -115,6 +119,9 @@ class TAGConfigMixin:
         if w < 0:
             raise ValueError(f"guidance_scale={w} is negative; use w >= 0 (1 = the plain policy, the paper uses 1.25).")
         check_uncond_mode(self.uncond_mode)
+        if not isinstance(self.guider, GuiderConfig):
+            raise ValueError(f"guider={self.guider!r}: use --policy.guider.type=cfg|apg|cfg_zero_star.")
+        self.guider.validate()
         interval = self.guidance_interval
         if interval is not None and (
             len(interval) != 2

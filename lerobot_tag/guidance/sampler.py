@@ -26,7 +26,8 @@ from torch import Tensor
 from lerobot.policies.common.flow_matching import euler_integrate
 
 from .adapter import TAGModelAdapter
-from .rule import residual_norm, tag_velocity
+from .guiders import guider_for
+from .rule import residual_norm
 
 
 def doubled(x: Tensor) -> Tensor:
@@ -85,17 +86,19 @@ class GuidedSamplerMixin(TAGModelAdapter):
         )
         guided_steps = self.config.guided_steps(num_steps)
         cond_prefix = None if all(guided_steps) else self.tag_cond_prefix(prefix, bsize)
+        guider = guider_for(self, self.config.guider)  # reset per chunk: no state crosses chunks (see .guiders)
         norms: list[Tensor] = []
 
         def guided_velocity(x_t: Tensor, timestep: Tensor) -> Tensor:
             # euler_integrate (and RTC inside it) evaluates the velocity once per step, in order.
-            if not guided_steps[len(norms)]:
+            step = len(norms)
+            if not guided_steps[step]:
                 norms.append(torch.full((bsize,), float("nan"), device=x_t.device))  # not guided: no residual
                 return self.tag_denoise(cond_prefix, x_t, timestep)
             v = self.tag_denoise(prefix, doubled(x_t), doubled(timestep))
             v_cond, v_uncond = v[:bsize], v[bsize:]
             norms.append(residual_norm(v_cond, v_uncond))
-            return tag_velocity(v_cond, v_uncond, guidance_scale)
+            return guider(v_cond, v_uncond, guidance_scale, step, num_steps, timestep)
 
         actions = euler_integrate(
             guided_velocity,

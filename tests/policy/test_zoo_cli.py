@@ -43,6 +43,9 @@ def test_lerobot_train_then_guided_lerobot_eval_on_tag_clutter(kit, tmp_path):
         "--policy.device=cpu",
         "--policy.guidance_scale=1.25",
         "--policy.uncond_mode=background",
+        # a guider other than the default through LeRobot's parser (a draccus choice of the TAG config)
+        "--policy.guider.type=apg",
+        "--policy.guider.eta=0.5",
         "--env.type=tag_clutter",
         "--env.task=reach",
         "--env.image_size=64",
