@@ -55,6 +55,10 @@ class TagLiberoEnvConfig(LiberoEnv):
 
     ``perturbation``: none | camera | lighting | texture | noise | layout | all, or a comma-separated list,
     redrawn every episode from its seed at ``perturbation_strength`` (docs/libero.md, "Perturbations").
+
+    ``metrics_path``: a JSONL file each finished episode appends a line to (suite, task id, the init state it
+    started from, its reset seed, steps, success, ``rollout_start``); lerobot-eval's ``eval_info.json`` names
+    an episode by its seed only, and LeRobot's env moves to the next init state at every reset.
     """
 
     erased: bool = False
@@ -63,6 +67,7 @@ class TagLiberoEnvConfig(LiberoEnv):
     stream_cameras: list[str] = field(default_factory=lambda: ["image"])
     perturbation: str = "none"
     perturbation_strength: float = 1.0
+    metrics_path: str | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -104,6 +109,7 @@ class TagLiberoEnvConfig(LiberoEnv):
             "stream_cameras": tuple(self.stream_cameras),
             "perturbation": self.perturbation,
             "perturbation_strength": self.perturbation_strength,
+            "metrics_path": self.metrics_path,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):

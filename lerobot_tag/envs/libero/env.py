@@ -14,16 +14,25 @@ Perturbations (``perturbation``, docs/libero.md): the model suites and the layou
 ``perturb.HookedEnv`` inside LeRobot's reset, so the first observation and every stream are rendered
 under them; sensor noise is added here to each camera frame and, identically, to its background and
 erased streams.
+
+Which episode: LeRobot's env sets init state ``init_state_id`` at a reset and then advances it (by the
+number of sub-envs), so a reset seed alone does not name an episode. ``info["init_state_id"]`` (at the reset
+and every step) is the init state this episode started from (-1 with ``init_states=False``), and with
+``metrics_path`` every finished episode appends a JSON line with it, its seed and its success.
 """
 
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from lerobot.envs.libero import LiberoEnv
+from lerobot.envs.utils import NEW_ROLLOUT_OPTION
 
 from ... import naming
 from .configs import DEFAULT_CAMERA_NAME_MAPPING, check_perturbation
@@ -49,6 +58,7 @@ class TagLiberoEnv(LiberoEnv):
         hard_reset: bool = True,
         perturbation: str = "none",
         perturbation_strength: float = 1.0,
+        metrics_path: str | None = None,
         **kwargs: Any,
     ):
         if not hard_reset and not init_states:
@@ -87,6 +97,10 @@ class TagLiberoEnv(LiberoEnv):
         self._last_frame: np.ndarray | None = None
         self.camera_keys = list(named)  # the LeRobot names of every camera, in observation order
         self.perturbation = LiberoPerturbation(suites, float(perturbation_strength))
+        self.task_suite_name = task_suite_name
+        self.metrics_path = metrics_path
+        self.episode_init_state_id = -1  # the init state the current episode started from (-1: none set)
+        self._episode = {"seed": None, "steps": 0, "rollout_start": False, "logged": True}
 
     # ------------------------------------------------------------------ scene
     def _ensure_env(self) -> None:
@@ -182,11 +196,49 @@ class TagLiberoEnv(LiberoEnv):
         if self._keeps_frame:
             self._keep_frame(pixels)
 
+    # ------------------------------------------------------------------ episodes
+    def _next_init_state_id(self) -> int:
+        """The init state LeRobot's reset is about to set (it advances ``init_state_id`` after setting it)."""
+        if not self.init_states or self._init_states is None or not len(self._init_states):
+            return -1
+        return int(self.init_state_id % len(self._init_states))
+
+    def _log_episode(self, info: dict) -> None:
+        """Append the finished episode to ``metrics_path``: one JSON line, written once (safe across async
+        workers), so that a failure can be replayed from its init state."""
+        episode = self._episode
+        if not self.metrics_path or episode["logged"]:
+            return
+        episode["logged"] = True
+        row = {
+            "suite": self.task_suite_name,
+            "task_id": int(self.task_id),
+            "task": self.task,
+            "init_state_id": self.episode_init_state_id,
+            "seed": episode["seed"],
+            "episode_index": int(self.episode_index),
+            "steps": episode["steps"],
+            "is_success": bool(info.get("is_success", False)),
+            "rollout_start": episode["rollout_start"],
+        }
+        if self.perturbation.suites:
+            row["perturbation"] = self.perturbation.info()
+        path = Path(self.metrics_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a") as f:  # one short line per write
+            f.write(json.dumps(row) + os.linesep)
+
     # ------------------------------------------------------------------ gym API
     def reset(self, seed=None, **kwargs):
+        self.episode_init_state_id = self._next_init_state_id()
         observation, info = super().reset(seed=seed, **kwargs)
         self._find_geoms()
         self._observe(observation["pixels"], new_episode=True)
+        # lerobot-eval marks the reset that starts a rollout; a vector env's autoreset passes no options
+        rollout_start = bool((kwargs.get("options") or {}).get(NEW_ROLLOUT_OPTION))
+        seed = None if seed is None else int(seed)
+        self._episode = {"seed": seed, "steps": 0, "rollout_start": rollout_start, "logged": False}
+        info["init_state_id"] = self.episode_init_state_id
         if self.perturbation.suites:
             info["perturbation"] = self.perturbation.info()
         return observation, info
@@ -194,4 +246,9 @@ class TagLiberoEnv(LiberoEnv):
     def step(self, action: np.ndarray):
         observation, reward, terminated, truncated, info = super().step(action)
         self._observe(observation["pixels"], new_episode=False)
+        info["init_state_id"] = self.episode_init_state_id
+        self._episode["steps"] += 1
+        # LeRobot's env never truncates: lerobot-eval stops a rollout at _max_episode_steps itself
+        if terminated or truncated or self._episode["steps"] >= self._max_episode_steps:
+            self._log_episode(info)
         return observation, reward, terminated, truncated, info
