@@ -3,8 +3,9 @@
     lerobot-tag-libero-replay --hdf5=libero_object/pick_up_the_alphabet_soup_and_place_it_in_the_basket_demo.hdf5 \\
         --root=data/libero_object_0 [--env.background=true --env.target_mask=true]
 
-Each demonstration is replayed in ``TagLiberoEnv`` from its ``states[0]`` (lerobot_tag/envs/libero/replay.py);
-its camera images must match the recorded ones (``--min_psnr``), or it is dropped and listed in the report.
+Each demonstration is replayed in ``TagLiberoEnv``, in the scene of its ``model_file`` from its ``states[0]``
+(lerobot_tag/envs/libero/replay.py); its camera images and states must match the recorded ones (``--min_psnr``,
+``--max_state_error``), or it is dropped and listed in the report with the reason.
 The dataset has LeRobot's LIBERO features and orientation (``observation.images.image`` / ``image2``, the 8-d
 ``observation.state``, ``action``: what LeRobot's ``LiberoProcessorStep`` gives a policy at evaluation), the
 task's instruction and the demonstration's fps; the streams go to the frame store by default, as
