@@ -21,7 +21,7 @@ def _by_cell(cells: list[dict]) -> dict[tuple, dict[int, dict]]:
     """(setting, prob, scale, mode) -> training seed -> cell, every-step cells only."""
     out: dict[tuple, dict[int, dict]] = {}
     for c in cells:
-        if c.get("interval", "all") != "all":
+        if c.get("interval", "all") != "all" or c.get("guider_sweep"):
             continue
         mode = c["uncond_mode"] if c["guidance_scale"] != 1.0 else None
         key = (c["setting"]["name"], c["counterfactual_prob"], c["guidance_scale"], mode)

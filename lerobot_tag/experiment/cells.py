@@ -84,8 +84,15 @@ def _cell_key(c: dict) -> tuple:
 
 
 def split_schedule_sweep(cells: list[dict]) -> tuple[list[dict], list[dict]]:
-    """(the main plan's cells, the guidance-schedule sweep's own cells)."""
+    """(the main plan's cells, the guidance-schedule sweep's own cells); the guider sweep's are in neither
+    (:func:`guider_sweep`)."""
+    cells = [c for c in cells if not c.get("guider_sweep")]
     return [c for c in cells if not c.get("schedule_sweep")], [c for c in cells if c.get("schedule_sweep")]
+
+
+def guider_sweep(cells: list[dict]) -> list[dict]:
+    """The guider sweep's own cells (a guidance variant each, pooled apart from the main tables)."""
+    return [c for c in cells if c.get("guider_sweep")]
 
 
 def matched_seeds(cells: list[dict]) -> tuple[list[dict], list[dict]]:

@@ -337,6 +337,11 @@ def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cel
             "guidance_interval": cell.interval_bounds,
             "interval": cell.interval if cell.guidance_scale != 1 else "all",
             "schedule_sweep": cell.schedule,
+            **(
+                {"guider": cell.guider, "guider_args": list(cell.guider_args), "guider_sweep": True}
+                if cell.guider
+                else {}
+            ),
             "eval_seed": cfg.eval_seed,
             "n_episodes": len(episodes),
             "lerobot_eval": {k: info["overall"][k] for k in ("pc_success", "avg_sum_reward", "n_episodes")},

@@ -31,6 +31,10 @@ class Cell:
     # Evaluated for the guidance-schedule sweep only: the report keeps such cells out of the main tables,
     # whose seed matching they would otherwise narrow (the sweep may run on fewer training seeds).
     schedule: bool = False
+    # A guidance variant of the guider sweep (a name of EvalPlan.guiders; "": TAG's default rule), with its
+    # --policy.guider flags; such cells pool apart from the main tables too.
+    guider: str = ""
+    guider_args: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.interval not in INTERVALS:
@@ -38,7 +42,8 @@ class Cell:
 
     @property
     def name(self) -> str:
-        return cell_name(self.guidance_scale, self.uncond_mode, self.interval)
+        name = cell_name(self.guidance_scale, self.uncond_mode, self.interval)
+        return f"{name}_guider_{self.guider}" if self.guider and self.guidance_scale != 1.0 else name
 
     @property
     def interval_bounds(self) -> list[float] | None:
@@ -50,7 +55,7 @@ class Cell:
         if self.interval_bounds is not None:
             lo, hi = self.interval_bounds
             args.append(f"--policy.guidance_interval=[{lo:g},{hi:g}]")
-        return args
+        return args + list(self.guider_args)
 
     @property
     def reads_background(self) -> bool:
@@ -98,6 +103,13 @@ class EvalPlan:
     # The sweep's guided flow-time intervals besides every step: first_half, second_half, middle.
     intervals: list[str] = field(default_factory=lambda: ["first_half", "second_half", "middle"])
     interval_mode: str = "background"  # the sweep's uncond mode
+    # The guider sweep (guidance variants, beyond the paper): guider_settings get guider_scales x each of
+    # `guiders` (name -> its --policy.guider flags) in guider_mode, beside TAG's rule at the same w (the main
+    # plan's cells where they exist) and w = 1.
+    guider_settings: list[str] = field(default_factory=list)
+    guider_scales: list[float] = field(default_factory=lambda: [1.25, 3.0, 8.0])  # the sweep's scales w
+    guiders: dict[str, list[str]] = field(default_factory=dict)  # e.g. apg: [--policy.guider.type=apg, ...]
+    guider_mode: str = "background"  # the sweep's uncond mode
 
     def cells(self, run: TrainRun) -> list[tuple[Setting, Cell]]:
         out: list[tuple[Setting, Cell]] = []
@@ -119,6 +131,16 @@ class EvalPlan:
         for name in self.interval_settings:
             have = {c.name for s, c in out if s.name == name}
             out += [(parse_setting(name), c) for c in schedules if c.name not in have]
+        rule = grid_cells([1.0, *self.guider_scales], [self.guider_mode])
+        variants = [
+            Cell(w, self.guider_mode, guider=g, guider_args=tuple(flags))
+            for w in self.guider_scales
+            if w != 1.0
+            for g, flags in self.guiders.items()
+        ]
+        for name in self.guider_settings:
+            have = {c.name for s, c in out if s.name == name}
+            out += [(parse_setting(name), c) for c in [*rule, *variants] if c.name not in have]
         if run.counterfactual_prob == 0 and not self.guide_baseline:
             out = [(s, c) for s, c in out if c.guidance_scale == 1.0]
         return out

@@ -29,6 +29,7 @@ from .cells import (
     RATES,
     CellStats,
     grid_settings_of,
+    guider_sweep,
     load_cells,
     matched_seeds,
     pool,
@@ -37,6 +38,7 @@ from .cells import (
 )
 from .claims import comparison, summary
 from .grounding import grounding_section
+from .guider_sweep import guider_section
 from .schedules import schedule_costs, schedule_section
 from .verdicts import page_verdicts
 
@@ -408,6 +410,13 @@ class Schedules(Section):
         return schedule_section(ctx.cells, ctx.sweep, schedule_costs()) if ctx.docs_path else []
 
 
+class GuiderSweep(Section):
+    """The guidance variants against TAG's default rule (``EvalPlan.guiders``)."""
+
+    def render(self, ctx: PageContext) -> list[str]:
+        return guider_section(ctx.data.get("guider_cells", []), ctx.cells + ctx.left_out + ctx.sweep)
+
+
 class Arms(Section):
     def render(self, ctx: PageContext) -> list[str]:
         lines = []
@@ -447,6 +456,7 @@ def results_page(attention: Section | None = None) -> list[Section]:
         Settings(),
         Tables(),
         Schedules(),
+        GuiderSweep(),
         Arms(),
         Bases(),
         *([attention] if attention is not None else []),
@@ -468,7 +478,8 @@ def page_context(
 ) -> PageContext:
     """The context of the page of ``results_dir``: its cells (seeds matched), its config, its plots drawn (into
     ``images_dir``, or ``draw_to`` when given, e.g. to check a page without touching its images)."""
-    main, sweep = split_schedule_sweep(load_cells(results_dir))
+    every = load_cells(results_dir)
+    main, sweep = split_schedule_sweep(every)
     cells, left_out = matched_seeds(main)
     stats = pool(cells)
     config_path = config_path or results_dir.parent / "config.yaml"
@@ -496,6 +507,7 @@ def page_context(
     if plot_settings_bars(stats, drawn / "results_settings.png", bars_mode):
         images["success per setting"] = ctx.link(images_dir / "results_settings.png")
     ctx.data["images"] = images
+    ctx.data["guider_cells"] = guider_sweep(every)
     return ctx
 
 

@@ -67,7 +67,7 @@ class PrimaryClaim:
 def index(cells: list[dict]) -> Index:
     out: Index = {}
     for c in cells:
-        if c.get("interval", "all") != "all" or c.get("schedule_sweep"):
+        if c.get("interval", "all") != "all" or c.get("schedule_sweep") or c.get("guider_sweep"):
             continue
         scale = float(c["guidance_scale"])
         mode = c["uncond_mode"] if scale != 1.0 else None
