@@ -39,6 +39,18 @@ eval:
   suite_settings: [d6, near, nominal]
   suite_scales: [1.0, 1.25, 2.0]
   suite_mode: background
+  # The guider sweep (docs/policy.md, "Guidance variants"; eval only, beyond the paper): on the kept checkpoint of seed 3 (2d96cee5...), run it with
+  # --stages='[eval,report]' --seeds='[3]'; TAG's rule at the same w comes from the cells above
+  # where they exist. Each guider at its paper's recommended setting, APG also at a stronger momentum.
+  guider_settings: [d6, near, lookalike]
+  guider_scales: [1.25, 3.0, 8.0]
+  guider_mode: background
+  guiders:
+    apg: [--policy.guider.type=apg, --policy.guider.eta=0.0, --policy.guider.momentum=-0.5]
+    apg_strong: [--policy.guider.type=apg, --policy.guider.eta=0.0, --policy.guider.momentum=-0.75]
+    cfg_zero_star: [--policy.guider.type=cfg_zero_star, --policy.guider.zero_init_steps=1]
+    cfg_rescale: [--policy.guider.type=cfg, --policy.guider.guidance_rescale=0.7]
+
 # The page's primary claims (the paper's, as the results issue lists them), each a fixed comparison of cells and a
 # direction, written here before their verdicts were computed; the cells themselves were evaluated earlier, and each
 # comparison is the paper's own setting (w = 1.25, the background), not one picked from the tables. The rule

@@ -134,8 +134,14 @@ def test_every_committed_recipe_parses(recipe):
         assert policy_type == "tag_" + recipe.rsplit("_", 1)[1]
         assert [r.name for r in cfg.runs][:2] == [f"{policy_type}_prob0.1_seed1", f"{policy_type}_prob0.1_seed2"]
         cells = cfg.eval.cells(cfg.runs[0])
-        assert len(cells) == 2 * (1 + 4 * 3) + 2 * 2
-        assert {c.name for s, c in cells if s.name == "lookalike"} == {"w1", "w1.25_background"}
+        variants = [c for _, c in cells if c.guider]
+        rule = [(s, c) for s, c in cells if not c.guider]
+        # tag_pi05's guider sweep adds 4 guiders x 3 scales x 3 settings, and TAG's rule at w = 3 and 8 on lookalike
+        sweep = recipe == "tag_clutter_10k_pi05"
+        assert len(variants) == (4 * 3 * 3 if sweep else 0)
+        assert len(rule) == 2 * (1 + 4 * 3) + 2 * 2 + (2 if sweep else 0)
+        lookalike = {"w1", "w1.25_background"} | ({"w3_background", "w8_background"} if sweep else set())
+        assert {c.name for s, c in rule if s.name == "lookalike"} == lookalike
         assert len(cfg.eval.cells(TrainRun(0.0, 1, policy_type))) == 4  # the baseline: w = 1 per setting
     with pytest.raises(ValueError, match="each key is a policy type"):
         ExperimentConfig(bases={"pi05": "x"})
