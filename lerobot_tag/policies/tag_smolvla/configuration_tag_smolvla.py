@@ -53,7 +53,9 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
     tag_steps_field: ClassVar[str] = "num_steps"
 
     # None: the model size's value (the full size: SmolVLA's 48 tokens, 16 VLM layers and its fine-tuning
-    # freezes; tiny: its own prompt length and depth, nothing frozen, since it trains from scratch). An
+    # freezes; tiny: its own prompt length and depth, and the vision encoder and VLM trained, since it trains
+    # from scratch, apart from what LeRobot's set_requires_grad always freezes: the last text layer, the final
+    # norm and lm_head, docs/policy.md). An
     # explicit value is kept, whatever the size. (resize_imgs_with_padding keeps SmolVLA's default and
     # None = no resizing; a small size replaces only that default (512, 512).)
     tokenizer_max_length: int | None = None
@@ -103,7 +105,7 @@ class TAGSmolVLAConfig(TAGConfigMixin, SmolVLAConfig):
             {
                 "tokenizer_max_length": size.tokenizer_max_length,
                 "num_vlm_layers": size.num_vlm_layers,
-                "freeze_vision_encoder": False,  # trained from scratch: nothing frozen
+                "freeze_vision_encoder": False,  # trained from scratch (LeRobot still freezes the last text layer)
                 "train_expert_only": False,
             },
         )
