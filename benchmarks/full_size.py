@@ -182,15 +182,40 @@ def smolvla_to_bfloat16(policy) -> None:
     vlm_with_expert.lm_expert.to(torch.bfloat16)
 
 
+def free_unused_lm_heads(policy) -> float:
+    """GB freed by dropping pi0's / pi05's two language-model heads (PaliGemma's 257152 x 2048 and the
+    expert's 257152 x 1024): LeRobot's sampler never calls them (it reads hidden states; only its checkpoint
+    key fixer names ``lm_head``), so FLOPs and latency are unchanged, and a float32 model then fits beside
+    other jobs in 24 GB. The build's peak (with them) is recorded before. SmolVLA's head is small and kept."""
+    pwe = getattr(policy.model, "paligemma_with_expert", None)
+    if pwe is None:
+        return 0.0
+    freed = 0
+    for owner in (pwe.paligemma, pwe.gemma_expert):
+        head = getattr(owner, "lm_head", None)
+        if isinstance(head, torch.nn.Linear):
+            freed += head.weight.numel() * head.weight.element_size()
+            owner.lm_head = torch.nn.Identity()
+    gc.collect()
+    return freed / 1024**3
+
+
 def build(policy_type: str, args, camera_res: int):
     """``(policy, seconds)``: the TAG policy at ``args.size``, random weights (seed 0)."""
     tag_type = registry.get(policy_type)
     kwargs = config_kwargs(policy_type, args.size, args.dtype, args.device, args.steps, args.chunk_size, camera_res)
     config = tag_type.config_cls(**kwargs)
     torch.manual_seed(0)
-    on_device = torch.device(args.device) if args.build_on_device else nullcontext()
     t0 = time.perf_counter()
-    with on_device:
+    try:
+        with torch.device(args.device) if args.build_on_device else nullcontext():
+            policy = tag_type.policy_cls(config)
+    except Exception as e:  # a constructor that needs the CPU: build there, then move
+        if not args.build_on_device:
+            raise
+        print(f"building on {args.device} failed ({type(e).__name__}: {e}); building on the CPU", file=sys.stderr)
+        torch.manual_seed(0)
+        t0 = time.perf_counter()
         policy = tag_type.policy_cls(config)
     if policy_type == "tag_smolvla" and args.dtype == "bfloat16":
         smolvla_to_bfloat16(policy)
@@ -530,6 +555,9 @@ def run(policy_type: str, args, info: dict) -> dict:
             chunk_size=policy.config.chunk_size,
         )
         print(f"{policy_type}: built in {build_s:.1f} s, {out['params_M']:.1f}M parameters, {memory()}", flush=True)
+        if not args.keep_lm_heads:
+            out["lm_heads_freed_gb"] = free_unused_lm_heads(policy)
+            out["memory_after_freeing_lm_heads"] = memory()
         if args.mode == "check":
             out["check"] = check(policy, camera_res, args.device)
             print(json.dumps(out["check"], indent=1))
@@ -575,6 +603,11 @@ def parse_args(argv=None):
     parser.add_argument("--camera-res", type=int, default=None, help="camera pixels (default 224; tiny 64)")
     parser.add_argument("--chunk-size", type=int, default=None, help="default: the policy's (50)")
     parser.add_argument("--whole-chunk-flops", action="store_true", help="also count whole chunks' FLOPs")
+    parser.add_argument(
+        "--keep-lm-heads",
+        action="store_true",
+        help="keep pi0's / pi05's unused language-model heads after the build (default: freed, 3.2 GB in float32)",
+    )
     parser.add_argument(
         "--build-on-device",
         action=argparse.BooleanOptionalAction,
