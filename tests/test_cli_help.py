@@ -10,6 +10,7 @@ from lerobot_tag.attention import cli as attention_cli
 from lerobot_tag.cli_help import default_text
 from lerobot_tag.envs import record
 from lerobot_tag.experiment import cli as experiment_cli
+from lerobot_tag.pretraining import cli as pretraining_cli
 
 
 def help_text(main, prog: str, monkeypatch, capsys, flag: str = "--help") -> str:
@@ -54,6 +55,14 @@ def test_experiment_help(monkeypatch, capsys):
     assert listed["--train.steps"][0].endswith("(default: 7000)")
     assert listed["--eval.suite_settings"][0].endswith("(default: [])")
     assert text.startswith("usage: lerobot-tag-experiment [--config_path=")
+
+
+def test_pretraining_help(monkeypatch, capsys):
+    text = help_text(pretraining_cli.main, "python -m lerobot_tag.pretraining", monkeypatch, capsys)
+    listed = check(text, pretraining_cli.PretrainConfig)
+    assert listed["--seed"][0].endswith("(default: 50000000)")
+    assert "disjoint from evaluation" in description("--seed", listed["--seed"][0])
+    assert text.startswith("usage: python -m lerobot_tag.pretraining --policy_type=tag_pi0")
 
 
 def test_undocumented_finds_an_option_without_a_description_or_default():

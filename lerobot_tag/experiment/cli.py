@@ -1,5 +1,5 @@
-"""``lerobot-tag-experiment``: record -> train (seeds x counterfactual_prob) -> sensitivity -> attention -> evaluate
--> report.
+"""``lerobot-tag-experiment``: record -> pretrain -> train (seeds x counterfactual_prob) -> sensitivity -> attention
+-> evaluate -> report.
 
 Every step is a project or LeRobot CLI (``lerobot-tag-record``, ``lerobot-train``, ``lerobot-eval``);
 each is skipped when its output exists and training resumes from its last checkpoint, so the
@@ -7,7 +7,9 @@ experiment can run across several sessions. Checkpoints and logs go to ``output_
 committed); one small JSON per evaluation cell goes to ``results_dir`` (committed), from which
 ``docs_path`` and its plots are generated. The defaults keep everything under ``output_dir``, so a run
 without ``--config_path`` never writes into a committed recipe's results or page (the recipes are
-``experiments/*/config.yaml``).
+``experiments/*/config.yaml``). With ``base_checkpoint`` set, the ``pretrain`` stage writes a grounding-pretrained
+base per policy type there (lerobot_tag/pretraining, docs/pretraining.md) and every run trains from it
+(``lerobot-train --policy.path=<base>``); without it, the stage does nothing and runs train from scratch.
 
     lerobot-tag-experiment --stages='[train]' --seeds='[1]' --counterfactual_probs='[0.1]'
     lerobot-tag-experiment --stages='[eval,report]' --eval.suite_settings='[d6,camera]'
@@ -28,6 +30,7 @@ from .. import registry
 from ..cli_help import doc_summary, print_help_if_asked
 from ..envs.inpainted_background import BACKGROUND_SOURCES
 from ..envs.settings import parse_setting
+from ..pretraining.config import PretrainSpec
 from ..reporting import provenance
 from ..reporting.layout import DEFAULT_POLICY_TYPE, TrainRun
 from . import commands
@@ -35,7 +38,7 @@ from .grounding_curve import CURVE_FILE, measure_curve, training_checkpoints
 from .plan import EvalPlan
 from .verdicts import PrimaryClaim
 
-STAGES = ("record", "train", "sensitivity", "attention", "eval", "report")
+STAGES = ("record", "pretrain", "train", "sensitivity", "attention", "eval", "report")
 SENSITIVITY_EPISODES = 20
 POLICY_TYPES = registry.names()
 logger = logging.getLogger(__name__)
@@ -59,7 +62,8 @@ class ExperimentConfig:
     # One JSON per evaluation cell and per run's sensitivity, <results_dir>/<run>/<setting>/<cell>.json (the
     # committed results the pages are generated from).
     results_dir: str = "outputs/experiment/results"
-    # The stages to run; they run in the order record, train, sensitivity, attention, eval, report whatever the list's.
+    # The stages to run; they run in the order record, pretrain, train, sensitivity, attention, eval, report whatever
+    # the list's.
     stages: list[str] = field(default_factory=lambda: list(STAGES))
     # Training data: scripted-expert demonstrations of this setting.
     train_setting: str = "nominal"
@@ -99,6 +103,11 @@ class ExperimentConfig:
     attention_dir: str = ""
     attention_settings: list[str] = field(default_factory=lambda: ["d6", "near"])  # the attention stage's settings
     attention_scenes: int = 100  # the attention stage's scenes per setting (from eval_seed)
+    # A base checkpoint every run starts from (lerobot-train --policy.path=<it>, its tiny sizes from its config) instead
+    # of random weights: the grounding-pretrained policy the pretrain stage writes there (docs/pretraining.md).
+    # "{policy_type}" in it stands for each policy type (one base per type). Empty: every run trains from scratch.
+    base_checkpoint: str = ""
+    pretrain: PretrainSpec = field(default_factory=PretrainSpec)  # the pretrain stage's recipe (with base_checkpoint)
     train: TrainSpec = field(default_factory=TrainSpec)
     eval: EvalPlan = field(default_factory=EvalPlan)
     eval_episodes: int = 100  # episodes per evaluation cell (lerobot-eval --eval.n_episodes)
@@ -144,11 +153,31 @@ class ExperimentConfig:
                 f"attention_dir with counterfactual_source={self.counterfactual_source!r}: the attention "
                 "tool guides with the exact background only; leave attention_dir empty for this arm."
             )
+        if self.base_checkpoint:
+            if len(set(self.policy_types)) > 1 and "{policy_type}" not in self.base_checkpoint:
+                raise ValueError(
+                    f"base_checkpoint={self.base_checkpoint!r} is one folder for {len(set(self.policy_types))} policy "
+                    "types; write {policy_type} in it (e.g. checkpoints/grounded_bases/{policy_type})."
+                )
+            self.pretrain.check_disjoint(self.reserved_seeds)  # no pretraining scene is a recorded or evaluated one
         self.eval.cells(TrainRun(0.1, 0))  # validates settings and modes before anything runs
 
     @property
     def runs(self) -> list[TrainRun]:
         return [TrainRun(p, s, t) for t in self.policy_types for p in self.counterfactual_probs for s in self.seeds]
+
+    @property
+    def reserved_seeds(self) -> dict[str, range]:
+        """The reset seeds recording and evaluation use (cells, attention and sensitivity all start at eval_seed)."""
+        span = max(self.eval_episodes, self.attention_scenes, SENSITIVITY_EPISODES)
+        return {
+            "recording": range(self.record_seed, self.record_seed + 2 * self.num_episodes),
+            "evaluation": range(self.eval_seed, self.eval_seed + span),
+        }
+
+    def base_for(self, policy_type: str) -> Path | None:
+        """The base checkpoint ``policy_type``'s runs start from (None: from scratch)."""
+        return Path(self.base_checkpoint.format(policy_type=policy_type)) if self.base_checkpoint else None
 
     @property
     def inpainted(self) -> bool:
@@ -186,9 +215,11 @@ class ExperimentConfig:
 
     def train_args(self, run: TrainRun) -> list[str]:
         t = self.train
+        base = self.base_for(run.policy_type)
+        # From a base, its config.json gives the type and the tiny sizes; the flags below override the rest.
+        policy = [f"--policy.path={base}"] if base else [f"--policy.type={run.policy_type}", "--policy.model_size=tiny"]
         return [
-            f"--policy.type={run.policy_type}",
-            "--policy.model_size=tiny",
+            *policy,
             "--policy.device=cpu",
             "--policy.push_to_hub=false",
             f"--policy.chunk_size={t.chunk_size}",
@@ -367,6 +398,48 @@ def evaluate_cell(cfg: ExperimentConfig, run: TrainRun, ckpt: Path, setting, cel
     )
 
 
+def run_pretrain_stage(cfg: ExperimentConfig) -> None:
+    """The grounding-pretrained base of each policy type at its ``base_checkpoint`` (lerobot_tag/pretraining): a
+    finished base of this recipe is kept, an interrupted pretraining resumes from its checkpoint under
+    ``<output_dir>/pretrain/<type>``; the scenes are rendered once for every type (``<output_dir>/pretrain/scenes``)."""
+    from ..pretraining import pretrain
+
+    out = Path(cfg.output_dir) / "pretrain"
+    for policy_type in dict.fromkeys(cfg.policy_types):
+        pretrain(
+            policy_type,
+            cfg.pretrain,
+            cfg.base_for(policy_type),
+            out / policy_type,
+            out / "scenes",
+            cfg.image_size,
+            reserved=cfg.reserved_seeds,
+        )
+
+
+def base_record(cfg: ExperimentConfig, run: TrainRun) -> dict | None:
+    """What the run's training records of the base it starts from (path, sha256, recipe), or None without one."""
+    from ..pretraining import finished_record
+
+    base = cfg.base_for(run.policy_type)
+    if base is None:
+        return None
+    record = finished_record(base)
+    if record is None:
+        raise SystemExit(
+            f"{run.name} starts from base_checkpoint {base}, which holds no finished base yet: run the pretrain "
+            "stage first (--stages='[pretrain,train]')."
+        )
+    return {
+        "path": base.as_posix(),
+        "sha256": record["model_sha256"],
+        "policy_type": record["policy_type"],
+        "fingerprint": record["fingerprint"],
+        "pretraining_steps": record["steps"],
+        "held_out": record["held_out"],
+    }
+
+
 def run_attention_stage(cfg: ExperimentConfig) -> None:
     """``lerobot-tag-attention`` on each run with a checkpoint, into ``<attention_dir>/<run>`` (resumable). A
     folder that measured another checkpoint (the run was retrained) is measured again from scratch."""
@@ -480,15 +553,21 @@ def experiment(cfg: ExperimentConfig) -> None:
                 cfg.counterfactual_source,
                 out / "logs" / f"inpaint_{cfg.train_setting}.log",
             )
+    if "pretrain" in cfg.stages and cfg.base_checkpoint:
+        run_pretrain_stage(cfg)
     if "train" in cfg.stages:
         for run in cfg.runs:
             kept = cfg.kept_checkpoint(run)
             if commands.has_weights(kept):
                 logger.info("%s: trained already, kept at %s", run.name, kept)
                 continue
+            base = base_record(cfg, run)
+            commands.check_base(cfg.train_dir(run), base)
             done = commands.train(
                 cfg.train_dir(run), cfg.train.steps, cfg.train_args(run), out / "logs" / f"train_{run.name}.log"
             )
+            if base is not None:  # kept with the checkpoint: its cells' and sensitivity's provenance name the base
+                commands.write_json_atomic(done / provenance.BASE_RECORD, base)
             if kept is not None:
                 commands.archive(done, kept)
     if "sensitivity" in cfg.stages:

@@ -127,6 +127,28 @@ def archive(pretrained_model: Path, dest: Path) -> Path:
     return dest
 
 
+def check_base(train_dir: Path, base: dict | None) -> None:
+    """Record the base checkpoint a run starts from (``<train_dir>.base.json``, beside the folder lerobot-train may
+    clear) before it trains; a run resumed from a checkpoint must start from the base it started from (or from
+    none, if it had none), since resuming it from another would mix two starting points in one run."""
+    record = train_dir.with_name(f"{train_dir.name}.base.json")
+    before = json.loads(record.read_text()) if record.is_file() else None
+    started = (train_dir / "checkpoints" / "last").exists()
+    if started and (before or {}).get("sha256") != (base or {}).get("sha256"):
+
+        def name(b: dict | None) -> str:
+            return "random weights" if b is None else f"base {b['path']} (sha256 {b['sha256'][:12]})"
+
+        raise SystemExit(
+            f"{train_dir} was started from {name(before)} and would now resume from {name(base)}; delete {train_dir} "
+            "to train it again from the configured start."
+        )
+    if base is None:
+        record.unlink(missing_ok=True)
+    else:
+        write_json_atomic(record, base)
+
+
 def train(train_dir: Path, steps: int, train_args: list[str], log: Path) -> Path:
     """``lerobot-train``; resumes from ``checkpoints/last`` when an earlier run was cut off."""
     done = final_checkpoint(train_dir, steps)

@@ -12,6 +12,7 @@ bytes, not canonicalised): ``sha256sum`` reproduces it, and a rewritten file is 
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 import platform
@@ -23,6 +24,9 @@ from pathlib import Path
 from .layout import cell_name
 
 UNRECORDED = "unrecorded"
+# Written by the experiment's train stage into a checkpoint trained from a base (lerobot_tag/pretraining): the base's
+# path, sha256 and recipe, so that every cell and sensitivity evaluated from the checkpoint names its base.
+BASE_RECORD = "base_checkpoint.json"
 PACKAGES = ("lerobot", "torch", "mujoco", "transformers", "lerobot_policy_tag")
 _THREADS = "import torch; print(torch.get_num_threads())"
 logger = logging.getLogger(__name__)
@@ -38,14 +42,19 @@ def sha256_file(path: Path) -> str:
 
 def checkpoint(pretrained_model: Path, output_dir: Path) -> dict:
     """The weights' and the training config's sha256, and the checkpoint's path: relative to ``output_dir``
-    when it lies there, else as given (a kept checkpoint, relative to the repository)."""
+    when it lies there, else as given (a kept checkpoint, relative to the repository); with the base checkpoint
+    the run started from (its path and sha256, :data:`BASE_RECORD`) when it started from one."""
     pretrained_model, output_dir = Path(pretrained_model), Path(output_dir)
     inside = pretrained_model.resolve().is_relative_to(output_dir.resolve())
     path = Path(os.path.relpath(pretrained_model, output_dir)) if inside else pretrained_model
-    return {
+    out = {
         "checkpoint": {"sha256": sha256_file(pretrained_model / "model.safetensors"), "path": path.as_posix()},
         "train_config_sha256": sha256_file(pretrained_model / "train_config.json"),
     }
+    base = pretrained_model / BASE_RECORD
+    if base.is_file():
+        out["base_checkpoint"] = json.loads(base.read_text())
+    return out
 
 
 def software_versions(extra: tuple[str, ...] = ()) -> dict[str, str | None]:

@@ -17,6 +17,8 @@ CONFIGS = sorted(p for p in (REPO / "experiments").glob("*/config.yaml"))
 def test_each_committed_page_regenerates_from_its_json(config_path, tmp_path, monkeypatch):
     monkeypatch.chdir(REPO)  # the configs name their folders relative to the repository
     config = yaml.safe_load(config_path.read_text())
+    if not any(Path(config["results_dir"]).glob("*/*/*.json")):
+        pytest.skip(f"{config['results_dir']} holds no evaluated cells yet: the recipe has no page to regenerate")
     docs = Path(config["docs_path"])
     ctx = page_context(
         Path(config["results_dir"]), docs, Path(config["images_dir"]), config_path.relative_to(REPO), tmp_path

@@ -316,8 +316,13 @@ class PaliGemmaPrefixAdapter:
         parts = (prefix.pad_masks, prefix.past_key_values, prefix.inputs)
         return PaliGemmaPrefix(*(first_rows(x, bsize) for x in parts))
 
-    def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> PaliGemmaPrefix:
-        """``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``, which the expert reads)."""
+    def tag_prefix_forward(
+        self, img_embs, img_masks, inputs: dict[str, Tensor]
+    ) -> tuple[Tensor, Tensor, Any, dict[str, Tensor]]:
+        """The prefix run once through the VLM, as the sampler runs it: the VLM's output hidden states
+        (B, prefix, width), the pad masks, the KV cache, and the inputs left for the expert (pi0's state).
+        ``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``). The grounding pretraining
+        (:mod:`lerobot_tag.pretraining`) reads the hidden states at the image tokens."""
         inputs = dict(inputs)
         prefix_embs, pad_masks, att_masks = self.embed_prefix_from_image_embeddings(
             img_embs, img_masks, inputs.pop("tokens"), inputs.pop("masks")
@@ -325,11 +330,16 @@ class PaliGemmaPrefixAdapter:
         att_4d = prepare_attention_masks_4d(make_att_2d_masks(pad_masks, att_masks))
         position_ids = torch.cumsum(pad_masks, dim=1) - 1
         self.paligemma_with_expert.paligemma.model.language_model.config._attn_implementation = "eager"  # noqa: SLF001
-        _, past_key_values = self.paligemma_with_expert.forward(
+        (prefix_out, _), past_key_values = self.paligemma_with_expert.forward(
             attention_mask=att_4d,
             position_ids=position_ids,
             past_key_values=None,
             inputs_embeds=[prefix_embs, None],
             use_cache=True,
         )
-        return PaliGemmaPrefix(pad_masks, past_key_values, inputs)
+        return prefix_out, pad_masks, past_key_values, inputs
+
+    def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> PaliGemmaPrefix:
+        """``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``, which the expert reads)."""
+        _, pad_masks, past_key_values, rest = self.tag_prefix_forward(img_embs, img_masks, inputs)
+        return PaliGemmaPrefix(pad_masks, past_key_values, rest)

@@ -110,18 +110,26 @@ class TAGVLAFlowMatching(GuidedSamplerMixin, VLAFlowMatching):
         embs = self.vlm_with_expert.embed_language_tokens(tokens.to(device=device))
         return embs.unsqueeze(0).expand(bsize, -1, -1)
 
-    def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> SmolVLAPrefix:
-        """``inputs`` holds ``tokens``, ``masks`` and ``state`` (SmolVLA's state is a prefix token)."""
+    def tag_prefix_forward(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor, object]:
+        """The prefix run once through the VLM, as the sampler runs it: the VLM's output hidden states
+        (B, prefix, width), the pad masks and the KV cache. ``inputs`` holds ``tokens``, ``masks`` and
+        ``state`` (SmolVLA's state is a prefix token). The grounding pretraining (:mod:`lerobot_tag.pretraining`)
+        reads the hidden states at the image tokens."""
         prefix_embs, pad_masks, att_masks = self.embed_prefix_from_image_embeddings(
             img_embs, img_masks, inputs["tokens"], inputs["masks"], inputs["state"]
         )
-        _, past_key_values = self.vlm_with_expert.forward(
+        (prefix_out, _), past_key_values = self.vlm_with_expert.forward(
             attention_mask=make_att_2d_masks(pad_masks, att_masks),
             position_ids=torch.cumsum(pad_masks, dim=1) - 1,
             past_key_values=None,
             inputs_embeds=[prefix_embs, None],
             use_cache=self.config.use_cache,
         )
+        return prefix_out, pad_masks, past_key_values
+
+    def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> SmolVLAPrefix:
+        """``inputs`` holds ``tokens``, ``masks`` and ``state`` (SmolVLA's state is a prefix token)."""
+        _, pad_masks, past_key_values = self.tag_prefix_forward(img_embs, img_masks, inputs)
         return SmolVLAPrefix(pad_masks, past_key_values)
 
     def tag_cond_prefix(self, prefix: SmolVLAPrefix, bsize: int) -> SmolVLAPrefix:
