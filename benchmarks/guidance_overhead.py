@@ -5,6 +5,7 @@
     python benchmarks/guidance_overhead.py --policy all             # the three, one after the other
     python benchmarks/guidance_overhead.py --chunk-size 10          # the tag_clutter recipe's chunk
     python benchmarks/guidance_overhead.py --size full              # full size (random weights), bf16 on a GPU
+    # (offline: PaliGemma's tokenizer stand-in and the local SmolVLM2-500M; benchmarks/full_size.py measures more)
     python benchmarks/guidance_overhead.py --guiders apg cfg_zero_star cfg_rescale   # guidance variants too
 
 Prints a table and a JSON line per policy; a ratio is the median over rounds of the case's median
@@ -37,6 +38,8 @@ from lerobot.policies.factory import get_policy_class
 import lerobot_tag
 from lerobot_tag import naming, registry
 from lerobot_tag.guidance.guiders import APGConfig, CFGConfig, CFGZeroStarConfig
+from lerobot_tag.policies.common.tokenizer import OFFLINE_PALIGEMMA_TOKENIZER_NAME
+from lerobot_tag.policies.tag_smolvla.smolvlm_offline import OFFLINE_SMOLVLM_NAME
 
 FRONT, WRIST = "observation.images.front", "observation.images.wrist"
 # The guidance variants --guiders can time, at their settings' defaults (APG with the paper's momentum).
@@ -46,6 +49,13 @@ GUIDERS = {
     "cfg_zero_star": CFGZeroStarConfig(),
 }
 POLICY_TYPES = registry.names()
+# Random weights at full size need no hub: tag_pi0 / tag_pi05 tokenize with a stand-in of PaliGemma's
+# tokenizer, tag_smolvla builds SmolVLM2-500M's shapes from a local config.
+FULL_SIZE_OFFLINE = {
+    "tag_pi0": {"tokenizer_name": OFFLINE_PALIGEMMA_TOKENIZER_NAME},
+    "tag_pi05": {"tokenizer_name": OFFLINE_PALIGEMMA_TOKENIZER_NAME},
+    "tag_smolvla": {"vlm_model_name": OFFLINE_SMOLVLM_NAME},
+}
 BUSY_LOAD = 0.5
 
 
@@ -66,6 +76,8 @@ def build(policy_type: str, size: str, device: str, camera_res: int, chunk_size:
     kwargs[config_cls.tag_steps_field] = 10
     if chunk_size:
         kwargs.update(chunk_size=chunk_size, n_action_steps=chunk_size)
+    if size == "full":  # nothing from the hub: the offline options of docs/policy.md, "Full size offline"
+        kwargs.update(FULL_SIZE_OFFLINE.get(policy_type, {}))
     if size == "full" and device == "cuda" and "dtype" in {f for f in config_cls.__dataclass_fields__}:
         kwargs["dtype"] = "bfloat16"
     torch.manual_seed(0)
