@@ -75,6 +75,17 @@ class TAGModelAdapter(abc.ABC):
         """The number of Euler steps (default: the config's ``denoising_steps``, its ``tag_steps_field``)."""
         return self.config.denoising_steps
 
+    def tag_prefix_hidden(self, img_embs: list[Tensor], img_masks: list[Tensor], inputs: dict[str, Tensor]) -> Tensor:
+        """The VLM's output hidden states over the prefix (B, prefix length, width), run as
+        :meth:`tag_prefix_cache` runs it: what the grounding pretraining reads at the image tokens
+        (:mod:`lerobot_tag.pretraining`). Optional: a type without it cannot be pretrained."""
+        raise NotImplementedError(f"{type(self).__name__} provides no tag_prefix_hidden (the grounding pretraining's).")
+
+    def tag_vlm(self) -> nn.Module:
+        """The VLM (vision tower, projector or connector, text model): what the grounding pretraining trains.
+        Optional, as :meth:`tag_prefix_hidden`."""
+        raise NotImplementedError(f"{type(self).__name__} provides no tag_vlm (the grounding pretraining's).")
+
 
 class AttentionLayout(abc.ABC):
     """What ``lerobot-tag-attention`` needs of a TAG type: where its action tokens' attention is, and which

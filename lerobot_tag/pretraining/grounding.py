@@ -4,7 +4,7 @@ A row is a front image (with the wrist camera and the state, as the policy's pre
 instruction naming one block of the scene. The raw row goes through the policy type's own preprocessor
 (tokenizer, normalizer; pi05 writes the state into the prompt), the images through the policy's
 ``_tag_preprocess_images`` and its model's ``embed_images``, and the prefix, images and language, through
-the VLM by the model's ``tag_prefix_forward``: exactly the prefix the guided sampler runs (pi0 / pi05:
+the VLM by the model's ``tag_prefix_hidden``: exactly the prefix the guided sampler runs (pi0 / pi05:
 ``paligemma_with_expert.forward(inputs_embeds=[prefix_embs, None])``, SmolVLA: ``vlm_with_expert.forward``).
 The VLM's output hidden states at the front camera's image tokens (where the policy's attention layout puts
 them) go through :class:`GroundingHead`, one logit per patch. The action expert is not on this path.
@@ -49,13 +49,9 @@ def build_policy(policy_type: str, image_size: int, init_seed: int):
 
 
 def vlm_module(policy) -> nn.Module:
-    """The policy's VLM (vision tower, projector or connector, text model): what the pretraining trains."""
-    model = policy.model
-    if hasattr(model, "paligemma_with_expert"):
-        return model.paligemma_with_expert.paligemma
-    if hasattr(model, "vlm_with_expert"):
-        return model.vlm_with_expert.vlm
-    raise TypeError(f"{type(model).__name__} has neither a PaliGemma nor a SmolVLM prefix to pretrain")
+    """The policy's VLM (vision tower, projector or connector, text model): what the pretraining trains (the
+    adapter's ``tag_vlm``)."""
+    return policy.model.tag_vlm()
 
 
 def vlm_width(policy) -> int:
@@ -112,6 +108,6 @@ def grounding_logits(policy, head: GroundingHead, batch: dict, rows_per_image: i
     inputs = policy._tag_prefix_inputs(batch)
     embs = policy.model.embed_images([img[::rows_per_image] for img in images])
     embs = [e.repeat_interleave(rows_per_image, dim=0) for e in embs]
-    hidden = policy.model.tag_prefix_forward(embs, img_masks, inputs)[0]
+    hidden = policy.model.tag_prefix_hidden(embs, img_masks, inputs)
     _, tokens = patch_grid(policy, batch)
     return head(hidden[:, tokens].float())

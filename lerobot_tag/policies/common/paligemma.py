@@ -316,13 +316,12 @@ class PaliGemmaPrefixAdapter:
         parts = (prefix.pad_masks, prefix.past_key_values, prefix.inputs)
         return PaliGemmaPrefix(*(first_rows(x, bsize) for x in parts))
 
-    def tag_prefix_forward(
+    def _prefix_forward(
         self, img_embs, img_masks, inputs: dict[str, Tensor]
     ) -> tuple[Tensor, Tensor, Any, dict[str, Tensor]]:
         """The prefix run once through the VLM, as the sampler runs it: the VLM's output hidden states
         (B, prefix, width), the pad masks, the KV cache, and the inputs left for the expert (pi0's state).
-        ``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``). The grounding pretraining
-        (:mod:`lerobot_tag.pretraining`) reads the hidden states at the image tokens."""
+        ``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``)."""
         inputs = dict(inputs)
         prefix_embs, pad_masks, att_masks = self.embed_prefix_from_image_embeddings(
             img_embs, img_masks, inputs.pop("tokens"), inputs.pop("masks")
@@ -341,5 +340,11 @@ class PaliGemmaPrefixAdapter:
 
     def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> PaliGemmaPrefix:
         """``inputs`` holds ``tokens`` and ``masks`` (and, for pi0, ``state``, which the expert reads)."""
-        _, pad_masks, past_key_values, rest = self.tag_prefix_forward(img_embs, img_masks, inputs)
+        _, pad_masks, past_key_values, rest = self._prefix_forward(img_embs, img_masks, inputs)
         return PaliGemmaPrefix(pad_masks, past_key_values, rest)
+
+    def tag_prefix_hidden(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> Tensor:
+        return self._prefix_forward(img_embs, img_masks, inputs)[0]
+
+    def tag_vlm(self) -> nn.Module:
+        return self.paligemma_with_expert.paligemma

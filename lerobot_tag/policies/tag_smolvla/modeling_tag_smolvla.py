@@ -15,7 +15,7 @@ import math
 from functools import partial
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from lerobot.policies.common.vla_utils import make_att_2d_masks
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
@@ -110,11 +110,10 @@ class TAGVLAFlowMatching(GuidedSamplerMixin, VLAFlowMatching):
         embs = self.vlm_with_expert.embed_language_tokens(tokens.to(device=device))
         return embs.unsqueeze(0).expand(bsize, -1, -1)
 
-    def tag_prefix_forward(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor, object]:
+    def _prefix_forward(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor, object]:
         """The prefix run once through the VLM, as the sampler runs it: the VLM's output hidden states
         (B, prefix, width), the pad masks and the KV cache. ``inputs`` holds ``tokens``, ``masks`` and
-        ``state`` (SmolVLA's state is a prefix token). The grounding pretraining (:mod:`lerobot_tag.pretraining`)
-        reads the hidden states at the image tokens."""
+        ``state`` (SmolVLA's state is a prefix token)."""
         prefix_embs, pad_masks, att_masks = self.embed_prefix_from_image_embeddings(
             img_embs, img_masks, inputs["tokens"], inputs["masks"], inputs["state"]
         )
@@ -129,8 +128,14 @@ class TAGVLAFlowMatching(GuidedSamplerMixin, VLAFlowMatching):
 
     def tag_prefix_cache(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> SmolVLAPrefix:
         """``inputs`` holds ``tokens``, ``masks`` and ``state`` (SmolVLA's state is a prefix token)."""
-        _, pad_masks, past_key_values = self.tag_prefix_forward(img_embs, img_masks, inputs)
+        _, pad_masks, past_key_values = self._prefix_forward(img_embs, img_masks, inputs)
         return SmolVLAPrefix(pad_masks, past_key_values)
+
+    def tag_prefix_hidden(self, img_embs, img_masks, inputs: dict[str, Tensor]) -> Tensor:
+        return self._prefix_forward(img_embs, img_masks, inputs)[0]
+
+    def tag_vlm(self) -> nn.Module:
+        return self.vlm_with_expert.vlm
 
     def tag_cond_prefix(self, prefix: SmolVLAPrefix, bsize: int) -> SmolVLAPrefix:
         # A cache of its own: denoise_step crops the cache it is given in place.
