@@ -48,6 +48,8 @@ def _imported_subpackages(package: str) -> set[str]:
         ("envs", {"experiment", "attention"}),
         ("guidance", {"experiment", "attention", "reporting", "envs"}),
         ("policies", {"experiment", "attention", "reporting"}),
+        # the grounding pretraining sits below the experiment, whose pretrain stage runs it
+        ("pretraining", {"experiment"}),
     ],
 )
 def test_no_cross_imports(package, forbidden):

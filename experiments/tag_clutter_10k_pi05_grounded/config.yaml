@@ -28,8 +28,11 @@ counterfactual_probs: [0.1, 0.0]
 # reset seeds 50,000,000.. (training) and 51,000,000.. (held out), disjoint from the recording (0..) and the
 # evaluation (100000..); the config refuses an overlap. The scenes are rendered once under
 # output_dir/pretrain/scenes for all three grounded recipes.
+# 1200 steps, not tag_pi0's 1800: a pi05 step costs about 1.4x a pi0 one (its prompt is 32 tokens, the state bins
+# in it, against 16), and each pretraining was to take about 15 minutes on the shared 2-core machine (this one took
+# 20.5 under a load average of 6); its held-out top-patch hit was 0.97 / 0.90 (target / distractor named) by step 750.
 pretrain:
-  steps: 1800
+  steps: 1200
   batch_size: 32
   lr: 0.0003
   warmup_steps: 100

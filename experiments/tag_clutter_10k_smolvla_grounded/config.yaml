@@ -28,10 +28,12 @@ counterfactual_probs: [0.1, 0.0]
 # reset seeds 50,000,000.. (training) and 51,000,000.. (held out), disjoint from the recording (0..) and the
 # evaluation (100000..); the config refuses an overlap. The scenes are rendered once under
 # output_dir/pretrain/scenes for all three grounded recipes.
+# 2400 steps at lr 6e-4, not tag_pi0's 1800 at 3e-4: with those, tag_smolvla's held-out top-patch hit stalled near
+# 0.4 for 1000 steps and ended at 0.70 (target named) / 0.60 (distractor named); with these, 0.93 / 0.92 in 11 min.
 pretrain:
-  steps: 1800
+  steps: 2400
   batch_size: 32
-  lr: 0.0003
+  lr: 0.0006
   warmup_steps: 100
   weight_decay: 0.01
   scenes: 2000

@@ -262,3 +262,22 @@ def test_the_train_stage_starts_each_run_from_the_base_and_records_it(tmp_path, 
         base_record(missing, missing.runs[0])
     with pytest.raises(ValueError, match="write {policy_type} in it"):
         ExperimentConfig(base_checkpoint="bases/one", policy_types=["tag_pi0", "tag_smolvla"])
+
+
+@pytest.mark.parametrize("policy_type", TYPES)
+def test_each_committed_base_loads_strictly_and_its_record_describes_it(policy_type):
+    """checkpoints/grounded_bases/<type>: the weights its record hashes, strict loading into today's tiny size, and
+    held-out grounding well above chance for naming a distractor (what it was kept for)."""
+    base = Path(__file__).resolve().parents[2] / "checkpoints" / "grounded_bases" / policy_type
+    if not (base / RECORD).is_file():
+        pytest.skip(f"no committed base at {base}")
+    record = json.loads((base / RECORD).read_text())
+    assert record["policy_type"] == policy_type
+    assert record["model_sha256"] == provenance.sha256_file(base / "model.safetensors")
+    fresh = build_policy(policy_type, 64, init_seed=record["recipe"]["init_seed"])
+    assert check_state_dict(fresh, load_file(str(base / "model.safetensors")), str(base), "tiny") == []
+    registry.get(policy_type).policy_cls.from_pretrained(base)
+    spec = PretrainSpec(**record["recipe"])
+    assert record["fingerprint"] == spec.fingerprint(policy_type, record["image_size"])
+    distractor = record["held_out"]["distractor"]
+    assert distractor["top_patch_hit"] > 3 * distractor["chance"] and distractor["rows"] >= 100
