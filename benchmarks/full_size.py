@@ -346,6 +346,8 @@ def time_cases(policy, args, camera_res: int, batch_size: int) -> dict:
     if args.whole_chunk_flops:
         flops["whole_chunk"] = whole_chunk_flops(policy, data[0], noise, two_pass)
     times: dict[str, list[float]] = {name: [] for name in fns}
+    cpu_times: dict[str, list[float]] = {name: [] for name in fns}
+    loads: list[float] = []
     load_start = os.getloadavg()[0]
     t_start = time.perf_counter()
     with torch.inference_mode():
@@ -354,28 +356,36 @@ def time_cases(policy, args, camera_res: int, batch_size: int) -> dict:
                 fn()
         sync(device)
         for _ in range(args.rounds):
+            loads.append(os.getloadavg()[0])
             for name, fn in fns.items():
                 sync(device)
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 fn()
                 sync(device)
                 times[name].append(time.perf_counter() - t0)
-    plain = times[CASES[0]]
+                cpu_times[name].append(time.process_time() - c0)
+    plain, plain_cpu = times[CASES[0]], cpu_times[CASES[0]]
     results = {}
     for name, ts in times.items():
         ratios = [t / p for t, p in zip(ts, plain, strict=True)]
+        # CPU time of this process (all its threads): what a call computed, much less sensitive than wall time
+        # to other jobs on a shared CPU (it still counts threads spinning while they wait for each other)
+        cpu_ratios = [t / p for t, p in zip(cpu_times[name], plain_cpu, strict=True)]
         results[name] = {
             "median_s": statistics.median(ts),
             "times_s": ts,
             "ratio_vs_plain": statistics.median(ratios),
             "ratio_min": min(ratios),
             "ratio_max": max(ratios),
+            "cpu_times_s": cpu_times[name],
+            "cpu_ratio_vs_plain": statistics.median(cpu_ratios),
             "floor": flops["floor"].get(name, 1.0),
         }
     return {
         "batch_size": batch_size,
         "load_avg_1min_at_timing_start": load_start,
         "load_avg_1min_at_timing_end": os.getloadavg()[0],
+        "load_avg_1min_at_round_starts": loads,
         "timing_wall_s": time.perf_counter() - t_start,
         "flops": flops,
         "results": results,
@@ -383,12 +393,14 @@ def time_cases(policy, args, camera_res: int, batch_size: int) -> dict:
 
 
 def print_timing(policy_type: str, run: dict) -> None:
-    print(
-        f"\n{policy_type} batch {run['batch_size']}: {'case':<30}{'median s':>10}{'ratio':>8}{'range':>12}{'floor':>8}"
-    )
+    head = f"{'case':<30}{'median s':>10}{'ratio':>8}{'range':>12}{'cpu ratio':>10}{'floor':>8}"
+    print(f"\n{policy_type} batch {run['batch_size']}: {head}")
     for name, r in run["results"].items():
         span = f"{r['ratio_min']:.2f}-{r['ratio_max']:.2f}"
-        print(f"{'':>18}{name:<30}{r['median_s']:>10.3f}{r['ratio_vs_plain']:>8.2f}{span:>12}{r['floor']:>8.2f}")
+        print(
+            f"{'':>18}{name:<30}{r['median_s']:>10.3f}{r['ratio_vs_plain']:>8.2f}{span:>12}"
+            f"{r['cpu_ratio_vs_plain']:>10.2f}{r['floor']:>8.2f}"
+        )
 
 
 # --- correctness ---------------------------------------------------------------------------------------------

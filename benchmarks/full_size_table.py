@@ -50,7 +50,10 @@ def timing_table(runs: list[dict]) -> list[str]:
     for r in sorted(rows, key=_order):
         run = next(x for x in r["runs"] if x["batch_size"] == 1)
         res = run["results"]
-        cells = [f"{res[c]['ratio_vs_plain']:.2f}x (floor {res[c]['floor']:.2f})" for c in GUIDED]
+        cells = [
+            f"{res[c]['ratio_vs_plain']:.2f}x, cpu {res[c]['cpu_ratio_vs_plain']:.2f}x (floor {res[c]['floor']:.2f})"
+            for c in GUIDED
+        ]
         lines.append(
             f"| {r['policy_type']} | {r['dtype']} | {r['params_M']:.0f}M | {r['build_s']:.0f} | "
             f"{r['memory_end']['peak_rss_gb']:.1f} | {res['plain (w = 1)']['median_s']:.2f} | "
